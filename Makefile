@@ -1,0 +1,70 @@
+# One-command setup, tests, benchmarks for mrfdct_ros. Everything installs into .venv.
+SHELL := /bin/bash
+.DEFAULT_GOAL := test
+
+PYTHON_BOOTSTRAP ?= python3.11
+VENV := $(CURDIR)/.venv
+PY := $(VENV)/bin/python
+STAMPS := $(VENV)/.stamps
+COLCON_WORK := $(VENV)/colcon
+
+# DDS discovery never leaves this machine. Each make run gets its own domain id; the test
+# session and the demo then reserve a free one through domain_coordinator starting there.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+ROS_DOMAIN_ID ?= $(shell echo $$(( ($$$$ % 100) + 1 )))
+export ROS_DOMAIN_ID
+export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
+# ament_index_python and the CMake build look for packages in the venv prefix.
+export AMENT_PREFIX_PATH := $(VENV)
+export CMAKE_PREFIX_PATH := $(VENV)
+
+INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/action/*.action) \
+	msg_defs/CMakeLists.txt msg_defs/package.xml
+PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py setup.cfg package.xml \
+	$(wildcard config/*.yaml launch/*.py resource/*) $(INTERFACE_SOURCES)
+
+.PHONY: setup test lint bench clean
+
+setup: $(STAMPS)/package
+
+$(STAMPS)/venv:
+	$(PYTHON_BOOTSTRAP) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	mkdir -p $(STAMPS) && touch $@
+
+$(STAMPS)/deps: $(STAMPS)/venv requirements/ros-jazzy.txt requirements/python.txt requirements/constraints.txt
+	$(PY) -m pip install --quiet -c requirements/constraints.txt \
+		-r requirements/ros-jazzy.txt -r requirements/python.txt
+	touch $@
+
+# The wheels' shared libraries live in site-packages/ros_*.libs; the build's helper programs
+# need them on LD_LIBRARY_PATH (the Python side finds them by itself on import).
+ROS_LIBS = $(VENV)/lib:$$(ls -d $(VENV)/lib/python3.11/site-packages/ros_*.libs | paste -sd:)
+
+$(STAMPS)/interfaces: $(STAMPS)/deps $(INTERFACE_SOURCES)
+	source $(VENV)/bin/activate && LD_LIBRARY_PATH=$(ROS_LIBS) \
+	colcon --log-base $(COLCON_WORK)/log build --merge-install \
+		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
+		--base-paths msg_defs --packages-select mrfdct_interfaces \
+		--cmake-args -DMRFDCT_PRUNE_MISSING_INCLUDE_DIRS=ON -DBUILD_TESTING=OFF
+	touch $@
+
+$(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
+	source $(VENV)/bin/activate && \
+	colcon --log-base $(COLCON_WORK)/log build --merge-install \
+		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
+		--base-paths . msg_defs --packages-select mrfdct_ros
+	touch $@
+
+test: setup
+	$(PY) -m pytest test
+
+lint: setup
+	$(VENV)/bin/ruff check .
+
+bench: setup
+	mkdir -p out/bench
+	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) out

@@ -1,0 +1,111 @@
+"""Walk a little-endian CDR (XCDR1) buffer of a known type and locate its padding bytes.
+
+Serialisers may leave alignment padding uninitialised (Fast CDR does), so two correct
+encodings of the same values can differ in those bytes only. Comparing encodings, and
+finding where each field starts, both need the layout this module computes.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+from rosbags.typesys.store import Typestore
+
+__all__ = ['PRIMITIVE_SIZES', 'message_end', 'padding_mask']
+
+CDR_HEADER_SIZE = 4
+
+PRIMITIVE_SIZES = {
+    'bool': 1, 'byte': 1, 'char': 1, 'int8': 1, 'uint8': 1,
+    'int16': 2, 'uint16': 2, 'int32': 4, 'uint32': 4, 'float32': 4,
+    'int64': 8, 'uint64': 8, 'float64': 8,
+}
+
+_BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
+
+
+class _Walker:
+    def __init__(self, raw: bytes, typestore: Typestore):
+        self.raw = memoryview(raw)
+        self.typestore = typestore
+        self.pos = CDR_HEADER_SIZE
+        self.padding = np.zeros(len(raw), dtype=bool)
+
+    def align(self, size: int) -> None:
+        aligned = CDR_HEADER_SIZE + -(-(self.pos - CDR_HEADER_SIZE) // size) * size
+        self.padding[self.pos:aligned] = True
+        self.pos = aligned
+
+    def count(self) -> int:
+        self.align(4)
+        (value,) = struct.unpack_from('<I', self.raw, self.pos)
+        self.pos += 4
+        return value
+
+    def node(self, desc) -> None:
+        kind, detail = desc
+        kind = int(kind)
+        if kind == _BASE:
+            name = detail[0]
+            if name in ('string', 'wstring'):
+                length = self.count()
+                self.pos += length * (2 if name == 'wstring' else 1)
+            else:
+                size = PRIMITIVE_SIZES[name]
+                self.align(size)
+                self.pos += size
+        elif kind == _NAME:
+            self.message(detail)
+        elif kind in (_ARRAY, _SEQUENCE):
+            element, length = detail
+            n = length if kind == _ARRAY else self.count()
+            if int(element[0]) == _BASE and element[1][0] in PRIMITIVE_SIZES:
+                size = PRIMITIVE_SIZES[element[1][0]]
+                if n:
+                    self.align(size)
+                self.pos += n * size
+            else:
+                for _ in range(n):
+                    self.node(element)
+        else:
+            raise ValueError(f'unknown node type {kind!r}')
+
+    def message(self, typename: str) -> None:
+        fields = self.typestore.fielddefs[typename][1]
+        if not fields:
+            self.pos += 1  # rosidl gives an empty message one uint8 member
+        for _, desc in fields:
+            self.node(desc)
+
+
+def _walk(raw: bytes, typename: str, typestore: Typestore) -> _Walker:
+    walker = _Walker(raw, typestore)
+    try:
+        walker.message(typename)
+    except struct.error as exc:
+        raise ValueError(f'{typename}: CDR buffer of {len(raw)} bytes is truncated') from exc
+    if walker.pos > len(raw):
+        raise ValueError(f'{typename}: CDR buffer of {len(raw)} bytes is truncated')
+    return walker
+
+
+def message_end(raw: bytes, typename: str, typestore: Typestore) -> int:
+    """Offset just past the last field of one CDR-encoded message.
+
+    rclpy's serialize_message sizes its buffer by Fast CDR's size estimate, which can
+    exceed the encoding by a few bytes (e.g. after empty float64 sequences); rosbags
+    refuses such a buffer, so readers cut it here first.
+    """
+    return _walk(raw, typename, typestore).pos
+
+
+def padding_mask(raw: bytes, typename: str, typestore: Typestore) -> np.ndarray:
+    """Boolean mask of the alignment-padding bytes in one CDR-encoded message.
+
+    Trailing bytes after the last field (end padding) count as padding. Raises ValueError
+    if the buffer is shorter than the type's layout requires.
+    """
+    walker = _walk(raw, typename, typestore)
+    walker.padding[walker.pos:] = True
+    return walker.padding

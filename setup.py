@@ -1,0 +1,36 @@
+"""Install mrfdct_ros as an ament_python package (colcon, or pip for the ROS-free parts)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'mrfdct_ros'
+
+# `ros2 run mrfdct_ros <name>` runs lib/mrfdct_ros/<name> (setup.cfg puts scripts there).
+CONSOLE_SCRIPTS = [
+]
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(include=[PACKAGE, f'{PACKAGE}.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
+        (f'share/{PACKAGE}', ['package.xml']),
+        (f'share/{PACKAGE}/config', glob('config/*.yaml')),
+        (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
+        # The interface definitions travel with the Python package so that the rosbags
+        # typestore can be built from them without a ROS install.
+        (f'share/{PACKAGE}/msg_defs/msg', glob('msg_defs/msg/*.msg')),
+        (f'share/{PACKAGE}/msg_defs/srv', glob('msg_defs/srv/*.srv')),
+        (f'share/{PACKAGE}/msg_defs/action', glob('msg_defs/action/*.action')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='mrfdct_ros maintainers',
+    maintainer_email='mrfdct@example.com',
+    description='DMDc modelling and feedforward-PID torque control of a two-speed MR-fluid DCT.',
+    license='Apache-2.0',
+    extras_require={'test': ['pytest']},
+    entry_points={'console_scripts': CONSOLE_SCRIPTS},
+)
