@@ -1,0 +1,150 @@
+"""From a segment and a spec to model features and DMDc snapshot matrices.
+
+Feature rows (the model's inputs f_k): for each input channel its chosen derivatives, then
+(structure 'lifted') nonlinear observables, then (bias) a constant 1. The state is
+s_k = [y_k, ..., y_{k-d}, f_{k-1}, ..., f_{k-m}] for d state delays and m input delays, so a
+delay-embedded model keeps a plain (A, B, C, D) form. Snapshot pairs never straddle segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mrfdct_ros.ident.errors import IdentificationError
+from mrfdct_ros.ident.signals import Segment, check_finite, derivative, savgol_window
+from mrfdct_ros.ident.spec import ModelSpec
+
+__all__ = ['Features', 'compute_features', 'feature_names', 'lagged_features', 'lags',
+           'n_regimes', 'regimes',
+           'snapshot_matrices', 'state_at', 'state_names']
+
+_ORDER_PREFIX = {0: '', 1: 'd/dt ', 2: 'd2/dt2 ', 3: 'd3/dt3 '}
+
+
+@dataclass
+class Features:
+    """Outputs y (n_y x N) and features f (q x N) of one segment, trimmed to valid samples."""
+
+    segment: str
+    y: np.ndarray
+    f: np.ndarray
+    regime: np.ndarray   # int per sample (zeros unless structure is local_bank)
+    start: int           # index in the segment of column 0 (causal derivatives drop some)
+
+
+def feature_names(spec: ModelSpec) -> list[str]:
+    """Names of the feature rows, in order."""
+    names = [f'{_ORDER_PREFIX[d]}{i.channel}' for i in spec.inputs for d in i.derivatives]
+    if spec.structure == 'lifted':
+        for i in spec.inputs:
+            for observable in spec.lifted.observables:
+                names.append(f'{observable}({i.channel})')
+    if spec.bias:
+        names.append('1')
+    return names
+
+
+def state_names(spec: ModelSpec) -> list[str]:
+    """Names of the state vector entries (outputs, their delays, lagged features)."""
+    names = list(spec.states)
+    names += [f'{s}[k-{j}]' for j in range(1, spec.state_delays + 1) for s in spec.states]
+    lagged = lagged_features(spec)
+    names += [f'{f}[k-{j}]' for j in range(1, spec.input_delays + 1) for f in lagged]
+    return names
+
+
+def lagged_features(spec: ModelSpec) -> list[str]:
+    """Features whose past values enter the state (all but the constant bias row)."""
+    return [f for f in feature_names(spec) if f != '1']
+
+
+def compute_features(segment: Segment, spec: ModelSpec) -> Features:
+    """Outputs, features and regimes of a segment; raises on NaN/inf or a missing channel."""
+    check_finite(segment, list(spec.states) + [i.channel for i in spec.inputs])
+    window = savgol_window(spec.derivative.window_s, segment.dt_s, spec.derivative.polyorder)
+    cache: dict[tuple[str, int], np.ndarray] = {}
+
+    def deriv(channel, order):
+        key = (channel, order)
+        if key not in cache:
+            try:
+                cache[key] = derivative(segment.channel(channel), order, segment.dt_s, window,
+                                        spec.derivative.polyorder, spec.derivative.causal)
+            except IdentificationError as exc:
+                raise IdentificationError(f'segment {segment.name}: {exc}') from None
+        return cache[key]
+
+    rows = [deriv(i.channel, d) for i in spec.inputs for d in i.derivatives]
+    if spec.structure == 'lifted':
+        for i in spec.inputs:
+            value, rate = deriv(i.channel, 0), deriv(i.channel, 1)
+            scale = spec.lifted.scale.get(i.channel, 1.0)
+            rate_scale = spec.lifted.rate_scale.get(i.channel, 1.0)
+            rows += [_observable(o, value, rate, scale, rate_scale)
+                     for o in spec.lifted.observables]
+    n = len(segment)
+    if spec.bias:
+        rows.append(np.ones(n))
+    f = np.vstack(rows)
+    y = np.vstack([segment.channel(s) for s in spec.states])
+    regime = regimes(spec, deriv) if spec.structure == 'local_bank' else np.zeros(n, int)
+    start = window - 1 if spec.derivative.causal and max(
+        max(i.derivatives) for i in spec.inputs) > 0 else 0
+    return Features(segment.name, y[:, start:], f[:, start:], regime[start:], start)
+
+
+def _observable(name, value, rate, scale, rate_scale):
+    if name == 'tanh':
+        return np.tanh(value / scale)
+    if name == 'direction':
+        return np.tanh(rate / rate_scale)
+    if name == 'direction_product':
+        return value * np.tanh(rate / rate_scale)
+    if name == 'abs_rate':
+        return np.abs(rate)
+    return value**2  # 'square'
+
+
+def regimes(spec: ModelSpec, deriv) -> np.ndarray:
+    """Local-bank regime per sample: level bin of the schedule channel, then direction."""
+    bank = spec.local_bank
+    level = np.digitize(deriv(bank.schedule_channel, 0), bank.edges)
+    if not bank.split_direction:
+        return level
+    falling = deriv(bank.schedule_channel, 1) < -bank.rate_deadband
+    return 2 * level + falling.astype(int)
+
+
+def n_regimes(spec: ModelSpec) -> int:
+    """How many local models a local_bank spec has (1 otherwise)."""
+    if spec.structure != 'local_bank':
+        return 1
+    return (len(spec.local_bank.edges) + 1) * (2 if spec.local_bank.split_direction else 1)
+
+
+def lags(spec: ModelSpec) -> int:
+    """Samples of history the state needs before the first snapshot."""
+    return max(spec.state_delays, spec.input_delays)
+
+
+def state_at(features: Features, spec: ModelSpec, k: np.ndarray) -> np.ndarray:
+    """State vectors s_k (columns) at sample indices k of the features."""
+    blocks = [features.y[:, k - j] for j in range(spec.state_delays + 1)]
+    n_lagged = len(lagged_features(spec))
+    blocks += [features.f[:n_lagged, k - j] for j in range(1, spec.input_delays + 1)]
+    return np.vstack(blocks)
+
+
+def snapshot_matrices(features: Features, spec: ModelSpec, regime: int | None = None):
+    """(X, X'_newest, U) for the pairs (k, k+1) inside one segment.
+
+    X' holds only the newest output block y_{k+1}; the delay rows of the state follow from
+    the shift structure. With regime set, only pairs starting in that regime are returned.
+    """
+    n = features.y.shape[1]
+    k = np.arange(lags(spec), n - 1)
+    if regime is not None:
+        k = k[features.regime[k] == regime]
+    return state_at(features, spec, k), features.y[:, k + 1], features.f[:, k]

@@ -1,0 +1,72 @@
+"""Every refusal of identification, with the message that names the problem."""
+
+import numpy as np
+import pytest
+from helpers import hysteretic_system as hs
+
+from mrfdct_ros.ident import IdentificationError, ModelSpec, Segment, fit_model
+
+DT = 0.001
+SPEC = dict(name='g1', states=['torque_nm'],
+            inputs=[{'channel': 'current_a', 'derivatives': [0, 1, 2]}])
+
+
+def excitation(n=5000):
+    return hs.segment('exc', hs.excitation_current(n * DT), noise_nm=0.05)
+
+
+def test_too_few_samples_for_the_structure():
+    with pytest.raises(IdentificationError, match=r'snapshot pairs .*5 regressors need at least 50'):
+        fit_model(ModelSpec(**SPEC), [excitation(40)])
+
+
+def test_rank_larger_than_the_data_allows():
+    with pytest.raises(IdentificationError, match=r'Omega rank 7 is outside 1\.\.5'):
+        fit_model(ModelSpec(**SPEC, solver='svd', rank_omega=7), [excitation()])
+
+
+def test_nan_in_the_data_names_channel_and_index():
+    segment = excitation()
+    segment.channels['torque_nm'][1234] = np.nan
+    with pytest.raises(IdentificationError,
+                       match=r"segment exc: channel 'torque_nm' has 1 non-finite sample\(s\), "
+                             r'first at index 1234'):
+        fit_model(ModelSpec(**SPEC), [segment])
+
+
+def test_unstable_model_is_refused_unless_allowed():
+    # A pure integrator: T[k+1] = T[k] + 0.01 I[k] identifies with spectral radius 1.
+    current = hs.excitation_current(5.0)
+    torque = np.cumsum(np.r_[0.0, 0.01 * current[:-1]])
+    segment = Segment('integrator', DT, {'current_a': current, 'torque_nm': torque})
+    spec = dict(name='int', states=['torque_nm'],
+                inputs=[{'channel': 'current_a', 'derivatives': [0]}], bias=False)
+    with pytest.raises(IdentificationError, match=r'not stable \(spectral radius 1\.0000'):
+        fit_model(ModelSpec(**spec), [segment])
+    model = fit_model(ModelSpec(**spec, allow_unstable=True), [segment])
+    assert model.spectral_radius == pytest.approx(1.0, abs=1e-9)
+
+
+def test_input_that_never_varies():
+    segment = excitation()
+    segment.channels['current_a'][:] = 1.5
+    with pytest.raises(IdentificationError,
+                       match=r"input 'current_a' never varies in the training data"):
+        fit_model(ModelSpec(**SPEC), [segment])
+
+
+def test_missing_channel_and_bad_spec_keys():
+    with pytest.raises(IdentificationError, match=r"no channel 'clutch2_current_a'"):
+        fit_model(ModelSpec(name='x', states=['torque_nm'],
+                            inputs=[{'channel': 'clutch2_current_a'}]), [excitation()])
+    with pytest.raises(IdentificationError, match=r"unknown key\(s\) \['bais'\]"):
+        ModelSpec.from_dict({'name': 'x', 'bais': True})
+    with pytest.raises(IdentificationError, match=r"structure: 'koopman' is not one of"):
+        ModelSpec(**SPEC, structure='koopman')
+
+
+def test_sample_time_mismatch_is_refused():
+    segment = excitation()
+    segment.dt_s = 0.002
+    with pytest.raises(IdentificationError, match=r'sample time 0\.002 s differs'):
+        fit_model(ModelSpec(**SPEC), [segment])
