@@ -107,6 +107,16 @@ def _finish(a_s, b_s, sx, su, eigenvalues, modes, p, r, s_omega):
     return DmdcResult(a, b, eigenvalues, modes, p, r, s_omega, cond)
 
 
+def _wide_svd(matrix: np.ndarray):
+    """Economy SVD of a few-rows, many-columns matrix.
+
+    LAPACK is ~2.5x faster on the transposed (tall, Fortran-ordered) view of a C-ordered
+    wide matrix; M^T = V S U^T gives the same factors.
+    """
+    v, s, ut = np.linalg.svd(matrix.T, full_matrices=False)
+    return ut.T, s, v.T
+
+
 def exact_dmdc(x: np.ndarray, xp: np.ndarray, u: np.ndarray, rank_omega: int | None = None,
                rank_output: int | None = None, energy_omega: float | None = None,
                energy_output: float | None = None, scale: bool = True) -> DmdcResult:
@@ -128,13 +138,13 @@ def exact_dmdc(x: np.ndarray, xp: np.ndarray, u: np.ndarray, rank_omega: int | N
     sx = so[:n]
     omega_s = omega / so[:, None]
     xp_s = xp / sx[:n_out, None]
-    u_omega, s_omega, vt = np.linalg.svd(omega_s, full_matrices=False)
+    u_omega, s_omega, vt = _wide_svd(omega_s)
     p = choose_rank(s_omega, rank_omega, energy_omega, min(n + q, m), 'Omega')
     truncated = p < n + q or bool(rank_output or energy_output)
     if truncated and n_out != n:
         raise IdentificationError("rank truncation needs X' with all state rows (no delays)")
     if rank_output or energy_output:
-        u_out, s_out, _ = np.linalg.svd(xp_s, full_matrices=False)
+        u_out, s_out, _ = _wide_svd(xp_s)
         r = choose_rank(s_out, rank_output, energy_output, min(n, m), "X'")
     else:
         u_out, r = np.eye(n), n

@@ -7,11 +7,14 @@ errors name the offending key.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import yaml
 
 from mrfdct_ros.ident.errors import IdentificationError
 
 __all__ = ['DerivativeSpec', 'InputSpec', 'LiftedSpec', 'LocalBankSpec', 'ModelSpec',
-           'STRUCTURES']
+           'STRUCTURES', 'load_specs']
 
 STRUCTURES = ('dmdc', 'lifted', 'local_bank')
 DIRECTIONS = ('forward', 'inverse')
@@ -159,3 +162,23 @@ def _build(cls, data, where):
     if unknown:
         raise IdentificationError(f'{where}: unknown key(s) {unknown}; known: {sorted(known)}')
     return cls(**data)
+
+
+def load_specs(path: str | Path) -> dict[str, ModelSpec]:
+    """Read a YAML file of named specs (top-level key -> spec); errors name file and key."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise IdentificationError(f'{path}: cannot read ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise IdentificationError(f'{path}: not valid YAML ({exc})') from None
+    if not isinstance(data, dict):
+        raise IdentificationError(f'{path}: expected a mapping of spec names to specs')
+    specs = {}
+    for name, body in data.items():
+        try:
+            specs[name] = ModelSpec.from_dict({'name': name, **(body or {})})
+        except IdentificationError as exc:
+            raise IdentificationError(f'{path}: {name}: {exc}') from None
+    return specs

@@ -41,7 +41,7 @@ def excitation_current(duration_s=40.0, seed=1, i_max=2.0):
 
 
 def sine_current(frequency_hz, amplitude_a, bias_a, duration_s=4.0):
-    """bias + amplitude (1 - cos 2 pi f t) / 2: swings from bias up to bias + amplitude."""
+    """Return bias + amplitude (1 - cos 2 pi f t) / 2, from bias up to bias + amplitude."""
     t = np.arange(int(duration_s / DT)) * DT
     return bias_a + amplitude_a * (1 - np.cos(2 * np.pi * frequency_hz * t)) / 2
 

@@ -5,7 +5,12 @@ import warnings
 import numpy as np
 import pytest
 
-from mrfdct_ros.ident import GramAccumulator, IdentificationError, IllConditionedWarning, exact_dmdc
+from mrfdct_ros.ident import (
+    GramAccumulator,
+    IdentificationError,
+    IllConditionedWarning,
+    exact_dmdc,
+)
 
 A_TRUE = np.array([[0.95, 0.10, 0.0], [-0.08, 0.90, 0.05], [0.0, 0.02, 0.80]])
 B_TRUE = np.array([[0.5, 0.0], [0.1, 0.3], [0.0, 1.0]])

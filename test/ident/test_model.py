@@ -7,7 +7,13 @@ import pytest
 from helpers import hysteretic_system as hs
 
 from mrfdct_ros.bags import make_typestore
-from mrfdct_ros.ident import IdentificationError, LinearModel, ModelSpec, fit_model, simulate_linear
+from mrfdct_ros.ident import (
+    IdentificationError,
+    LinearModel,
+    ModelSpec,
+    fit_model,
+    simulate_linear,
+)
 from mrfdct_ros.ident.model_msg import model_from_msg, model_to_msg
 
 SPEC = dict(name='g1', states=['torque_nm'], state_units=['N*m'],

@@ -16,7 +16,8 @@ def excitation(n=5000):
 
 
 def test_too_few_samples_for_the_structure():
-    with pytest.raises(IdentificationError, match=r'snapshot pairs .*5 regressors need at least 50'):
+    with pytest.raises(IdentificationError,
+                       match=r'snapshot pairs .*5 regressors need at least 50'):
         fit_model(ModelSpec(**SPEC), [excitation(40)])
 
 
@@ -70,3 +71,19 @@ def test_sample_time_mismatch_is_refused():
     segment.dt_s = 0.002
     with pytest.raises(IdentificationError, match=r'sample time 0\.002 s differs'):
         fit_model(ModelSpec(**SPEC), [segment])
+
+
+def test_shipped_model_specs_load(tmp_path):
+    from pathlib import Path
+
+    from mrfdct_ros.ident.spec import load_specs
+
+    specs = load_specs(Path(__file__).resolve().parents[2] / 'config' / 'model_specs.yaml')
+    assert {'gear1_forward_paper', 'gear1_forward_best', 'gear1_inverse_best',
+            'gear2_forward_paper', 'gear2_forward_best', 'gear2_inverse_best'} <= set(specs)
+    assert specs['gear2_inverse_best'].states == ['clutch2_current_a']
+    paper = specs['gear1_forward_paper']
+    assert paper.structure == 'dmdc' and not paper.bias
+    (tmp_path / 'specs.yaml').write_text('g1:\n  structure: koopman\n  inputs: [{channel: i}]\n')
+    with pytest.raises(IdentificationError, match=r"specs\.yaml: g1: .*structure: 'koopman'"):
+        load_specs(tmp_path / 'specs.yaml')

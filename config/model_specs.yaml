@@ -1,0 +1,70 @@
+# Model specifications for identification (mrfdct_ros.ident.spec.ModelSpec, one per key).
+# Channel names are the bench's measurement fields (BenchMeasurement): currents in A,
+# torque in N*m. The *_paper specs are the paper's structure (state T; inputs I, dI/dt,
+# d2I/dt2; no bias); the *_best specs are the richer structures that fit held-out data best
+# in bench/bench_dmdc.py (forward: local models by current level and direction of change;
+# inverse: lifted observables with two state delays). Change `structure` to pick another.
+
+gear1_forward_paper:
+  gear: 1
+  direction: forward
+  states: [output_torque_nm]
+  state_units: [N*m]
+  inputs:
+    - {channel: clutch1_current_a, derivatives: [0, 1, 2], unit: A}
+  structure: dmdc
+  bias: false
+
+gear1_forward_best:
+  gear: 1
+  direction: forward
+  states: [output_torque_nm]
+  state_units: [N*m]
+  inputs:
+    - {channel: clutch1_current_a, derivatives: [0, 1, 2], unit: A}
+  structure: local_bank
+  bias: true
+  local_bank: {schedule_channel: clutch1_current_a, edges: [0.6, 1.2], split_direction: true}
+
+gear1_inverse_best:
+  gear: 1
+  direction: inverse
+  states: [clutch1_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: lifted
+  bias: true
+  state_delays: 2
+
+gear2_forward_paper:
+  gear: 2
+  direction: forward
+  states: [output_torque_nm]
+  state_units: [N*m]
+  inputs:
+    - {channel: clutch2_current_a, derivatives: [0, 1, 2], unit: A}
+  structure: dmdc
+  bias: false
+
+gear2_forward_best:
+  gear: 2
+  direction: forward
+  states: [output_torque_nm]
+  state_units: [N*m]
+  inputs:
+    - {channel: clutch2_current_a, derivatives: [0, 1, 2], unit: A}
+  structure: local_bank
+  bias: true
+  local_bank: {schedule_channel: clutch2_current_a, edges: [0.6, 1.2], split_direction: true}
+
+gear2_inverse_best:
+  gear: 2
+  direction: inverse
+  states: [clutch2_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: lifted
+  bias: true
+  state_delays: 2
