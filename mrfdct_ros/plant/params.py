@@ -1,0 +1,116 @@
+"""Bench physics parameters, with units in the names, read from config/plant.yaml."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import yaml
+
+__all__ = ['PlantParams', 'ParameterError']
+
+
+class ParameterError(ValueError):
+    """A plant parameter is missing, unknown or out of range; the message names it."""
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physics of the locked MRFDCT bench (defaults: DESIGN.md section 3)."""
+
+    sample_time_s: float = 0.001
+    i_max_a: float = 2.0
+    coil_resistance_ohm: float = 4.0
+    coil_inductance_h: float = 0.12
+    driver_time_constant_s: float = 0.005
+    supply_voltage_v: float = 24.0
+    freewheel_voltage_v: float = 0.7
+    magnetising_time_constant_s: float = 0.004
+    field_saturation_a_m: float = 250e3
+    field_current_scale_a: float = 2.0
+    bouc_wen_a: float = 0.7
+    bouc_wen_beta_per_a: float = 10.0
+    bouc_wen_gamma_per_a: float = 7.5
+    rate_dependence: float = 0.5
+    rate_reference_a_s: float = 5.0
+    volume_fraction: float = 0.32
+    clutch1_capacity_nm: float = 40.0
+    clutch2_capacity_nm: float = 100.0
+    viscous_nm_s: float = 0.02
+    drag_nm: float = 0.5
+    planetary_ratio: float = 1.5
+    planetary_efficiency: float = 0.97
+    slip_speed_rad_s: float = 150.0
+    slip_smoothing_rad_s: float = 1.0
+    sensor_natural_frequency_rad_s: float = 2 * math.pi * 60.0
+    sensor_damping: float = 0.2
+    torque_noise_nm: float = 0.3
+    torque_range_nm: float = 200.0
+    torque_bits: int = 12
+    current_noise_a: float = 0.02
+    current_lsb_a: float = 0.0066
+
+    def __post_init__(self):
+        """Validate ranges; raise ParameterError naming the parameter."""
+        positive = [f.name for f in fields(self) if f.name not in (
+            'rate_dependence', 'torque_noise_nm', 'current_noise_a', 'drag_nm', 'viscous_nm_s',
+            'freewheel_voltage_v')]
+        for name in positive:
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0:
+                raise ParameterError(f'physics.{name}: must be positive and finite, got {value}')
+        for name in ('rate_dependence', 'torque_noise_nm', 'current_noise_a', 'drag_nm',
+                     'viscous_nm_s', 'freewheel_voltage_v'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ParameterError(f'physics.{name}: must be >= 0 and finite, got {value}')
+        if not 0 < self.planetary_efficiency <= 1:
+            raise ParameterError('physics.planetary_efficiency: must be in (0, 1], '
+                                 f'got {self.planetary_efficiency}')
+        if self.bouc_wen_gamma_per_a >= self.bouc_wen_beta_per_a:
+            raise ParameterError('physics.bouc_wen_gamma_per_a: must be below bouc_wen_beta_per_a '
+                                 '(otherwise the hysteresis state diverges)')
+        if self.supply_voltage_v <= self.coil_resistance_ohm * self.i_max_a:
+            raise ParameterError(
+                f'physics.supply_voltage_v: {self.supply_voltage_v} V cannot drive i_max_a '
+                f'{self.i_max_a} A through {self.coil_resistance_ohm} ohm')
+
+    @property
+    def gear1_ratio(self) -> float:
+        """Output torque per clutch-1 torque: eta (1 + k)."""
+        return self.planetary_efficiency * (1.0 + self.planetary_ratio)
+
+    @classmethod
+    def from_mapping(cls, values: dict) -> PlantParams:
+        """Build from a flat mapping (unknown keys named in the error)."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(f'unknown physics parameter(s) {unknown}')
+        types = {f.name: f.type for f in fields(cls)}
+        try:
+            coerced = {k: (int(v) if types[k] in (int, 'int') else float(v))
+                       for k, v in values.items()}
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f'physics parameter is not a number: {exc}') from None
+        return cls(**coerced)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> PlantParams:
+        """Read the physics section of a ROS parameter file (/**: ros__parameters: physics:)."""
+        path = Path(path)
+        try:
+            data = yaml.safe_load(path.read_text()) or {}
+        except (OSError, yaml.YAMLError) as exc:
+            raise ParameterError(f'{path}: cannot read ({exc})') from None
+        section = next((v.get('ros__parameters', {}) for v in data.values()
+                        if isinstance(v, dict)), {})
+        try:
+            return cls.from_mapping(section.get('physics', {}))
+        except ParameterError as exc:
+            raise ParameterError(f'{path}: {exc}') from None
+
+    def to_dict(self) -> dict:
+        """Plain mapping of every parameter."""
+        return asdict(self)
