@@ -8,6 +8,8 @@ PACKAGE = 'mrfdct_ros'
 
 # `ros2 run mrfdct_ros <name>` runs lib/mrfdct_ros/<name> (setup.cfg puts scripts there).
 CONSOLE_SCRIPTS = [
+    'plant = mrfdct_ros.nodes.plant:main',
+    'driver = mrfdct_ros.nodes.driver:main',
 ]
 
 setup(

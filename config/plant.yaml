@@ -3,7 +3,8 @@
 /**:
   ros__parameters:
     clock_mode: lockstep            # lockstep (publishes /clock, waits for each command) or realtime
-    lockstep_timeout_s: 0.05        # wall time to wait for the command of a step before holding the last
+    lockstep_timeout_s: 0.5         # wall time to wait for a step's command before holding the last
+                                    # (a backstop: the driver answers for a silent controller sooner)
     seed: 0                         # every random draw (sensor noise) comes from this seed
     physics:
       sample_time_s: 0.001

@@ -38,5 +38,6 @@ def stop(proc, timeout=10.0):
 
 def log_text(proc):
     """Everything the process printed so far."""
-    proc.log.flush()
+    if not proc.log.closed:
+        proc.log.flush()
     return Path(proc.log_path).read_text(errors='replace')

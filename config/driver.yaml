@@ -1,0 +1,29 @@
+# Current/torque driver (mrfdct_ros driver node). Units are in the names.
+/**:
+  ros__parameters:
+    backend: sim                  # sim (plant topics) or udp (bench controller, docs/udp_protocol.md)
+    diagnostics_period_s: 1.0
+    # safety
+    clutch1_max_current_a: 2.0
+    clutch2_max_current_a: 2.0
+    slew_rate_a_s: 400.0
+    watchdog_timeout_s: 0.05      # no command for longer (sample clock): ramp both currents to zero
+    lockstep_command_timeout_s: 0.25  # sim lockstep: wall time a step may wait for its command
+                                  # before the driver answers it with the safe state itself
+    safe_ramp_time_s: 0.1         # from the limit to zero, at most
+    tie_up_threshold_a: 0.3       # both clutches above this outside an announced shift: fault
+    tie_up_time_s: 0.01
+    torque_limit_nm: 199.0        # sensor range: beyond it the reading is implausible
+    current_plausible_a: 3.0
+    feedback_timeout_s: 0.05      # udp: no feedback for longer: fault
+    # calibration: measured = gain * raw + offset
+    current_gain: 1.0
+    current_offset_a: 0.0
+    torque_gain: 1.0
+    torque_offset_nm: 0.0
+    # udp backend
+    bench_address: 127.0.0.1
+    bench_port: 5600
+    local_address: 127.0.0.1
+    local_port: 0
+    command_rate_hz: 1000.0

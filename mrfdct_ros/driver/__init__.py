@@ -1,0 +1,5 @@
+"""Current/torque driver logic: safety supervisor and the bench UDP protocol (no ROS)."""
+
+from mrfdct_ros.driver.safety import SafetyConfig, SafetySupervisor, Status
+
+__all__ = ['SafetyConfig', 'SafetySupervisor', 'Status']

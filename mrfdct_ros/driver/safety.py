@@ -1,0 +1,185 @@
+"""Safety supervisor of the current driver: limits, slew, watchdog, e-stop, tie-up, plausibility.
+
+Plain logic, no ROS: the driver node feeds it commands, measurements and flags with their
+times (seconds on the sample clock) and sends whatever output() returns to the coils.
+Latched faults (e-stop, tie-up, implausible sensor, stale feedback) hold the safe state until
+reset(); the watchdog releases by itself when fresh commands return.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ['SafetyConfig', 'SafetySupervisor', 'Status']
+
+
+class Status:
+    """BenchMeasurement.STATUS_* bit values (kept equal to the message constants)."""
+
+    OK = 0
+    WATCHDOG = 1
+    EMERGENCY_STOP = 2
+    TIE_UP = 4
+    SENSOR_FAULT = 8
+    CURRENT_LIMITED = 16
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Limits and timeouts, SI units in the names."""
+
+    clutch1_max_current_a: float = 2.0
+    clutch2_max_current_a: float = 2.0
+    slew_rate_a_s: float = 400.0
+    watchdog_timeout_s: float = 0.05
+    safe_ramp_time_s: float = 0.1        # from the limit to zero, at most
+    tie_up_threshold_a: float = 0.3
+    tie_up_time_s: float = 0.01
+    torque_limit_nm: float = 199.0       # |reading| beyond this is implausible (sensor range)
+    current_plausible_a: float = 3.0     # measured |current| beyond this is implausible
+    feedback_timeout_s: float = 0.05
+
+    def __post_init__(self):
+        """Reject non-positive or non-finite settings, naming them."""
+        for name, value in self.__dict__.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f'{name}: must be positive and finite, got {value}')
+
+
+@dataclass
+class SafetySupervisor:
+    """State of the safety logic; every method takes the current time in seconds."""
+
+    config: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self):
+        """Start disarmed with zero output."""
+        self.output_a = np.zeros(2)
+        self.last_output_s: float | None = None
+        self.last_command_s: float | None = None
+        self.last_feedback_s: float | None = None
+        self.command_a = np.zeros(2)
+        self.latched: dict[str, str] = {}
+        self.shift_active = False
+        self.estop_asserted = False
+        self.tie_up_since_s: float | None = None
+        self.watchdog_trips = 0
+        self.watchdog_active = False
+        self.limited = False
+
+    # --- inputs --------------------------------------------------------------------------
+
+    def command(self, now_s: float, clutch1_a: float, clutch2_a: float) -> None:
+        """A new current command (the watchdog is armed by the first one)."""
+        value = np.array([clutch1_a, clutch2_a], dtype=float)
+        if not np.all(np.isfinite(value)):
+            self.latch('command', f'non-finite current command {value.tolist()}')
+            return
+        self.command_a = value
+        self.last_command_s = now_s
+
+    def measurement(self, now_s: float, clutch1_a: float, clutch2_a: float,
+                    torque_nm: float) -> None:
+        """A feedback sample; implausible values latch a sensor fault."""
+        self.last_feedback_s = now_s
+        values = (clutch1_a, clutch2_a, torque_nm)
+        if not all(math.isfinite(v) for v in values):
+            self.latch('sensor', f'non-finite feedback {values}')
+        elif abs(torque_nm) > self.config.torque_limit_nm:
+            self.latch('sensor', f'torque {torque_nm:.3f} N*m outside '
+                                 f'+-{self.config.torque_limit_nm} N*m')
+        elif max(abs(clutch1_a), abs(clutch2_a)) > self.config.current_plausible_a:
+            self.latch('sensor', f'current ({clutch1_a:.3f}, {clutch2_a:.3f}) A outside '
+                                 f'+-{self.config.current_plausible_a} A')
+
+    def check_feedback(self, now_s: float) -> None:
+        """Latch a fault if feedback is older than feedback_timeout_s (once it has started)."""
+        if self.last_feedback_s is not None and \
+                now_s - self.last_feedback_s > self.config.feedback_timeout_s:
+            self.latch('feedback', f'no feedback for {now_s - self.last_feedback_s:.3f} s '
+                                   f'(limit {self.config.feedback_timeout_s} s)')
+
+    def set_emergency_stop(self, asserted: bool) -> None:
+        """E-stop input; asserting it latches until reset() with it released."""
+        self.estop_asserted = bool(asserted)
+        if asserted:
+            self.latch('emergency_stop', 'emergency stop asserted')
+
+    def set_shift_active(self, active: bool) -> None:
+        """A shift is announced: both clutches may carry current."""
+        self.shift_active = bool(active)
+
+    def latch(self, kind: str, reason: str) -> None:
+        """Record a latched fault (first reason of each kind kept)."""
+        self.latched.setdefault(kind, reason)
+
+    def reset(self) -> tuple[bool, str]:
+        """Clear latched faults and disarm; refused while the e-stop is still asserted."""
+        if self.estop_asserted:
+            return False, 'emergency stop is still asserted; release it first'
+        cleared = sorted(self.latched)
+        shift_active = self.shift_active  # inputs, not faults: they survive a reset
+        self.__post_init__()
+        self.shift_active = shift_active
+        return True, f'cleared {cleared}' if cleared else 'no faults to clear'
+
+    # --- output --------------------------------------------------------------------------
+
+    @property
+    def armed(self) -> bool:
+        """A command has been received since start or reset."""
+        return self.last_command_s is not None
+
+    @property
+    def safe_state(self) -> bool:
+        """Output is being driven to zero (a latched fault or the watchdog)."""
+        return bool(self.latched) or self.watchdog_active
+
+    def status(self) -> int:
+        """BenchMeasurement status bits."""
+        bits = Status.WATCHDOG if self.watchdog_active else 0
+        if 'emergency_stop' in self.latched:
+            bits |= Status.EMERGENCY_STOP
+        if 'tie_up' in self.latched:
+            bits |= Status.TIE_UP
+        if {'sensor', 'feedback', 'command'} & set(self.latched):
+            bits |= Status.SENSOR_FAULT
+        if self.limited:
+            bits |= Status.CURRENT_LIMITED
+        return bits
+
+    def output(self, now_s: float) -> np.ndarray:
+        """Coil currents to apply now."""
+        cfg = self.config
+        limits = np.array([cfg.clutch1_max_current_a, cfg.clutch2_max_current_a])
+        dt = 0.0 if self.last_output_s is None else min(max(now_s - self.last_output_s, 0.0),
+                                                         cfg.watchdog_timeout_s)
+        self.last_output_s = now_s
+        watchdog = self.armed and now_s - self.last_command_s > cfg.watchdog_timeout_s
+        if watchdog and not self.watchdog_active:
+            self.watchdog_trips += 1
+        self.watchdog_active = watchdog
+        if self.safe_state or not self.armed:
+            ramp = limits.max() / cfg.safe_ramp_time_s * max(dt, 1e-12)
+            self.output_a = np.maximum(self.output_a - ramp, 0.0) if self.armed or \
+                self.latched else np.zeros(2)
+            self.tie_up_since_s = None
+            self.limited = False
+            return self.output_a.copy()
+        target = np.clip(self.command_a, 0.0, limits)
+        step = cfg.slew_rate_a_s * dt
+        limited = np.clip(target, self.output_a - step, self.output_a + step)
+        self.limited = bool(np.any(limited != self.command_a))
+        if np.all(limited > cfg.tie_up_threshold_a) and not self.shift_active:
+            self.tie_up_since_s = now_s if self.tie_up_since_s is None else self.tie_up_since_s
+            if now_s - self.tie_up_since_s >= cfg.tie_up_time_s:
+                self.latch('tie_up', f'both clutches above {cfg.tie_up_threshold_a} A outside '
+                                     f'a shift ({limited[0]:.3f}, {limited[1]:.3f}) A')
+                return self.output(now_s)
+        else:
+            self.tie_up_since_s = None
+        self.output_a = limited
+        return self.output_a.copy()

@@ -1,0 +1,89 @@
+"""Shared ROS wiring: QoS profiles, parameter declaration, the main() idiom, stamps."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ['LATCHED_QOS', 'STREAM_QOS', 'declare_parameters', 'parameter_values', 'run_node',
+           'seconds_from_stamp', 'stamp_from_seconds']
+
+# Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+# Models, gear state, e-stop: late joiners get the last value.
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+
+
+def declare_parameters(node: Node, specs: dict[str, tuple],
+                       validate: Callable[[dict], str | None]) -> None:
+    """Declare parameters {name: (default, description[, read_only])} and a validating callback.
+
+    validate receives every parameter value as it would be after the change and returns an
+    error text (rejecting the change) or None.
+    """
+    for name, spec in specs.items():
+        default, description = spec[0], spec[1]
+        read_only = len(spec) > 2 and spec[2]
+        node.declare_parameter(name, default, ParameterDescriptor(
+            name=name, type=_TYPES[type(default)], description=description,
+            read_only=bool(read_only)))
+
+    def on_set(parameters):
+        proposed = {name: node.get_parameter(name).value for name in specs}
+        for parameter in parameters:
+            if parameter.name in specs:
+                proposed[parameter.name] = parameter.value
+        error = validate(proposed)
+        return SetParametersResult(successful=error is None, reason=error or '')
+
+    node.add_on_set_parameters_callback(on_set)
+    initial_error = validate({name: node.get_parameter(name).value for name in specs})
+    if initial_error:
+        raise ValueError(f'{node.get_name()}: invalid parameters: {initial_error}')
+
+
+def parameter_values(node: Node, names) -> dict:
+    """Current values of the named parameters."""
+    return {name: node.get_parameter(name).value for name in names}
+
+
+def stamp_from_seconds(seconds: float) -> Time:
+    """builtin_interfaces/Time for a time in seconds."""
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def seconds_from_stamp(stamp: Time) -> float:
+    """Seconds of a builtin_interfaces/Time."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def run_node(factory: Callable[[], Node], args=None) -> None:
+    """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
+        print(f'error: {exc}', flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,191 @@
+"""Plant node: the simulated bench on the DDS graph (`ros2 run mrfdct_ros plant`).
+
+Subscribes coil_drive (ClutchCurrents); publishes raw_measurement (BenchMeasurement), truth
+(PlantTruth) and, in lockstep mode, /clock. Services ~/reset and ~/reload (std_srvs/Trigger).
+
+Clock modes:
+* realtime: a wall-clock timer steps the plant every sample time with the latest command.
+* lockstep: step k is published, then the plant waits for the coil_drive command with
+  sample_index k and advances; if none comes within lockstep_timeout_s (wall time) it holds
+  the previous command and counts a miss. Until the first command arrives it does not
+  advance (it republishes step 0), so a run starts the same however long discovery takes.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import fields
+
+import numpy as np
+from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, PlantTruth
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from mrfdct_ros.nodes.common import (
+    STREAM_QOS,
+    declare_parameters,
+    parameter_values,
+    run_node,
+    stamp_from_seconds,
+)
+from mrfdct_ros.plant import BenchPlant, ParameterError, PlantParams
+
+__all__ = ['PlantNode', 'main']
+
+
+
+def _parameter_specs() -> dict[str, tuple]:
+    specs = {
+        'clock_mode': ('lockstep', 'lockstep (reproducible, publishes /clock) or realtime', True),
+        'lockstep_timeout_s': (0.05, "wall time to wait for a step's command, s"),
+        'seed': (0, 'seed of every random draw (sensor noise)'),
+    }
+    for f in fields(PlantParams):
+        default = f.default
+        specs[f'physics.{f.name}'] = (default, f'bench physics: {f.name} (unit in the name)')
+    return specs
+
+
+def _physics_from(values: dict) -> PlantParams:
+    return PlantParams.from_mapping({k[len('physics.'):]: v for k, v in values.items()
+                                     if k.startswith('physics.')})
+
+
+def _validate(values: dict) -> str | None:
+    if values['clock_mode'] not in ('lockstep', 'realtime'):
+        return f"clock_mode: {values['clock_mode']!r} is not 'lockstep' or 'realtime'"
+    if not values['lockstep_timeout_s'] > 0:
+        return f"lockstep_timeout_s: must be positive, got {values['lockstep_timeout_s']}"
+    try:
+        _physics_from(values)
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+class PlantNode(Node):
+    """The simulated MRFDCT bench."""
+
+    def __init__(self):
+        """Declare parameters, build the plant, wire topics and services."""
+        super().__init__('plant')
+        self._specs = _parameter_specs()
+        declare_parameters(self, self._specs, _validate)
+        values = parameter_values(self, self._specs)
+        self.lockstep = values['clock_mode'] == 'lockstep'
+        self._build(values)
+        self.measurement_pub = self.create_publisher(BenchMeasurement, 'raw_measurement',
+                                                     STREAM_QOS)
+        self.truth_pub = self.create_publisher(PlantTruth, 'truth', STREAM_QOS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) \
+            if self.lockstep else None
+        self.create_subscription(ClutchCurrents, 'coil_drive', self._on_command, STREAM_QOS)
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(Trigger, '~/reload', self._on_reload)
+        if self.lockstep:
+            period = min(max(self.timeout_s / 5.0, 0.001), 0.01)
+            self.create_timer(period, self._on_lockstep_timer)
+            self._publish()
+        else:
+            self.create_timer(self.plant.params.sample_time_s, self._on_realtime_tick)
+        self.get_logger().info(
+            f"plant ready: {values['clock_mode']} mode, dt {self.plant.params.sample_time_s} s, "
+            f"seed {values['seed']}")
+
+    def _build(self, values: dict) -> None:
+        self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))
+        self.timeout_s = float(values['lockstep_timeout_s'])
+        self.held_command = np.zeros(2)
+        self.started = False
+        self.misses = 0
+        self.stale = 0
+        self._last_publish_wall = time.monotonic()
+
+    # --- stepping ------------------------------------------------------------------------
+
+    def _sim_time_s(self) -> float:
+        return self.plant.step_index * self.plant.params.sample_time_s
+
+    def _publish(self) -> None:
+        currents, torque, truth = self.plant.sample()
+        k = self.plant.step_index
+        stamp = stamp_from_seconds(self._sim_time_s()) if self.lockstep else \
+            self.get_clock().now().to_msg()
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
+        measurement = BenchMeasurement(
+            sample_index=k, clutch1_current_a=float(currents[0]),
+            clutch2_current_a=float(currents[1]), output_torque_nm=torque,
+            input_speed_rad_s=self.plant.params.slip_speed_rad_s, output_speed_rad_s=0.0,
+            status=BenchMeasurement.STATUS_OK)
+        measurement.header.stamp = stamp
+        measurement.header.frame_id = 'bench'
+        self.measurement_pub.publish(measurement)
+        truth_msg = PlantTruth(sample_index=k, **truth)
+        truth_msg.header.stamp = stamp
+        truth_msg.header.frame_id = 'bench'
+        self.truth_pub.publish(truth_msg)
+        self._last_publish_wall = time.monotonic()
+
+    def _advance(self, command) -> None:
+        self.plant.advance(command)
+        self._publish()
+
+    def _on_command(self, msg: ClutchCurrents) -> None:
+        command = np.array([msg.clutch1_current_a, msg.clutch2_current_a])
+        if not np.all(np.isfinite(command)):
+            self.get_logger().warn(f'coil_drive {msg.sample_index}: non-finite current ignored')
+            return
+        if not self.lockstep:
+            self.held_command = command
+            return
+        if msg.sample_index != self.plant.step_index:
+            self.stale += 1  # a late duplicate or a command for another step
+            return
+        self.started = True
+        self.held_command = command
+        self._advance(command)
+
+    def _on_lockstep_timer(self) -> None:
+        if time.monotonic() - self._last_publish_wall < self.timeout_s:
+            return
+        if not self.started:
+            self._publish()  # nobody is driving yet: offer step 0 again, do not advance
+            return
+        self.misses += 1
+        if self.misses in (1, 10, 100) or self.misses % 1000 == 0:
+            self.get_logger().warn(
+                f'step {self.plant.step_index}: no coil_drive command within '
+                f'{self.timeout_s} s; held the last one ({self.misses} misses so far)')
+        self._advance(self.held_command)
+
+    def _on_realtime_tick(self) -> None:
+        self._advance(self.held_command)
+
+    # --- services ------------------------------------------------------------------------
+
+    def _on_reset(self, request, response):
+        self._build(parameter_values(self, self._specs))
+        if self.lockstep:
+            self._publish()
+        response.success = True
+        response.message = 'plant reset to rest at step 0'
+        return response
+
+    def _on_reload(self, request, response):
+        values = parameter_values(self, self._specs)
+        error = _validate(values)
+        if error:
+            response.success, response.message = False, error
+            return response
+        return self._on_reset(request, response)
+
+
+def main(args=None):
+    """Entry point of `ros2 run mrfdct_ros plant`."""
+    run_node(PlantNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,102 @@
+"""Run mrfdct_ros nodes as separate processes (as `ros2 run` would) and talk to them."""
+
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from helpers import processes
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def node_command(executable, namespace='/bench', params_files=(), params=None):
+    """Command line of lib/mrfdct_ros/<executable> --ros-args ..."""
+    command = [processes.venv_executable('mrfdct_ros', executable), '--ros-args',
+               '-r', f'__ns:={namespace}']
+    for path in params_files:
+        command += ['--params-file', str(REPO / 'config' / path)]
+    for name, value in (params or {}).items():
+        command += ['-p', f'{name}:={value}']
+    return command
+
+
+class Graph:
+    """Started node processes plus an in-test rclpy node, all in a domain of their own.
+
+    Each graph reserves a fresh ROS domain: a new participant in a domain that earlier
+    (stopped) peers used was seen not to discover every new peer.
+    """
+
+    count = 0
+
+    def __init__(self, env, log_dir):
+        from domain_coordinator import domain_id
+
+        self.log_dir, self.procs = Path(log_dir), []
+        start = int(env.get('ROS_DOMAIN_ID', '1'))
+        self._domain = domain_id(_Counter(start + 1 + Graph.count))
+        self.domain_id = self._domain.__enter__()
+        self.env = dict(env, ROS_DOMAIN_ID=str(self.domain_id))
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        Graph.count += 1
+        self.node = rclpy.create_node('test_client', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def start(self, name, executable, **kwargs):
+        proc = processes.start(node_command(executable, **kwargs), self.env,
+                               self.log_dir / f'{name}.log')
+        self.procs.append(proc)
+        return proc
+
+    def spin_until(self, predicate, timeout, step=0.01):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=step)
+        return True
+
+    def logs(self):
+        return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+        codes = [processes.stop(p) for p in self.procs]
+        self._domain.__exit__(None, None, None)
+        return codes
+
+
+class _Counter:
+    """Domain id candidates from a start value, within 1..100."""
+
+    def __init__(self, start):
+        self.value = start - 1
+
+    def __call__(self):
+        self.value += 1
+        return (self.value - 1) % 100 + 1
+
+
+class Spinner:
+    """Spin a graph's executor in a background thread (for blocking service calls)."""
+
+    def __init__(self, graph):
+        self.graph, self.running = graph, True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while self.running:
+            self.graph.executor.spin_once(timeout_sec=0.01)
+
+    def stop(self):
+        self.running = False
+        self.thread.join()

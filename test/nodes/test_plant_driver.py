@@ -1,0 +1,238 @@
+"""Plant and driver as separate processes over DDS (localhost), started as `ros2 run` would."""
+
+import math
+
+import pytest
+from helpers.graph import Graph, Spinner
+
+rclpy = pytest.importorskip('rclpy')
+from mrfdct_interfaces.msg import (  # noqa: E402
+    BenchMeasurement,
+    ClutchCurrents,
+    GearState,
+    PlantTruth,
+)
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from std_msgs.msg import Bool  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
+
+STATUS = BenchMeasurement
+
+
+class ScriptedController:
+    """Answers each measurement k with command(k) (a callable) until stop_at.
+
+    It starts answering only once its subscriptions and publisher have matched the nodes
+    (a lockstep plant waits at step 0 until then), so no sample is missed.
+    """
+
+    def __init__(self, graph, command, stop_after=None):
+        self.command, self.stop_after = command, stop_after
+        self.answered = 0
+        self.last_answered = None
+        self.measurements, self.truth = [], []
+        self.pub = graph.node.create_publisher(ClutchCurrents, '/bench/current_command',
+                                               STREAM_QOS)
+        self.subs = [
+            graph.node.create_subscription(BenchMeasurement, '/bench/measurement', self._on,
+                                           STREAM_QOS),
+            graph.node.create_subscription(PlantTruth, '/bench/truth', self._on_truth,
+                                           STREAM_QOS)]
+        self.ready = False
+
+    def _matched(self):
+        if not self.ready:
+            self.ready = all(s.get_publisher_count() > 0 for s in self.subs) and \
+                self.pub.get_subscription_count() > 0
+        return self.ready
+
+    def _on_truth(self, msg):
+        if self._matched():
+            self.truth.append(msg)
+
+    def _on(self, msg):
+        if not self._matched():
+            return
+        self.measurements.append(msg)
+        k = msg.sample_index
+        if self.stop_after is None or self.answered < self.stop_after:
+            self.answered += 1
+            self.last_answered = k
+            c1, c2 = self.command(k)
+            self.pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=c1,
+                                            clutch2_current_a=c2))
+
+    def last_index(self):
+        return self.measurements[-1].sample_index if self.measurements else -1
+
+
+@pytest.fixture
+def graph(ros_env, tmp_path):
+    graphs = []
+
+    def make(plant_params=None, driver_params=None):
+        g = Graph(ros_env, tmp_path)
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=plant_params)
+        g.start('driver', 'driver', params_files=['driver.yaml'], params=driver_params)
+        graphs.append(g)
+        return g
+
+    yield make
+    for g in graphs:
+        logs = g.logs()
+        codes = g.close()
+        assert all(c in (0, -2) for c in codes), logs
+
+
+def step_input(k):
+    return (1.2 if k >= 50 else 0.0), 0.0
+
+
+def test_command_reaches_the_plant_and_torque_comes_back(graph):
+    g = graph()
+    ctl = ScriptedController(g, step_input)
+    assert g.spin_until(lambda: ctl.last_index() >= 600, 60), g.logs()
+    by_index = {m.sample_index: m for m in ctl.measurements}
+    assert list(by_index) == list(range(len(by_index)))  # every step, in order
+    idle, loaded = by_index[40].output_torque_nm, by_index[600].output_torque_nm
+    assert 5.0 < idle < 20.0           # the drag floor
+    assert loaded > idle + 30.0        # 1.2 A on clutch 1 in gear 1
+    assert by_index[600].clutch1_current_a == pytest.approx(1.2, abs=0.1)
+    assert by_index[600].header.stamp.nanosec == 600 * 1_000_000  # sample clock in lockstep
+    faults = ~STATUS.STATUS_CURRENT_LIMITED
+    assert all(m.status & faults == 0 for m in ctl.measurements)
+    # the 0 -> 1.2 A step is slew-limited (400 A/s) for a few steps, and reported
+    limited = [m.sample_index for m in ctl.measurements
+               if m.status & STATUS.STATUS_CURRENT_LIMITED]
+    assert limited and 50 < limited[0] <= 53 and len(limited) <= 5
+
+
+def run_lockstep(env, log_dir, steps):
+    g = Graph(env, log_dir)
+    try:
+        g.start('plant', 'plant', params_files=['plant.yaml'])
+        g.start('driver', 'driver', params_files=['driver.yaml'])
+        ctl = ScriptedController(g, lambda k: (0.8 + 0.6 * math.sin(k / 40.0) if k > 20
+                                               else 0.0, 0.3 if k > 300 else 0.0))
+        assert g.spin_until(lambda: ctl.last_index() >= steps, 60), g.logs()
+        return [(m.sample_index, m.clutch1_current_a, m.clutch2_current_a, m.output_torque_nm)
+                for m in ctl.measurements if m.sample_index <= steps]
+    finally:
+        g.close()  # the next run must not hear this one
+
+
+def test_lockstep_runs_with_the_same_seed_are_identical(ros_env, tmp_path):
+    first = run_lockstep(ros_env, tmp_path, 500)
+    second = run_lockstep(ros_env, tmp_path, 500)
+    assert len(first) == 501
+    assert first == second
+
+
+def final_truth(ctl, key):
+    return getattr(ctl.truth[-1], key)
+
+
+@pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
+def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
+    g = graph(plant_params={'clock_mode': clock_mode})
+    ctl = ScriptedController(g, lambda k: (1.5, 0.0), stop_after=300)
+    assert g.spin_until(lambda: ctl.answered == 300 and ctl.truth, 60), g.logs()
+    assert ctl.truth[-1].clutch1_coil_current_a > 1.3
+    stopped = ctl.last_answered
+    # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
+    # of wall time the driver answers the waiting step itself; realtime: after
+    # watchdog_timeout_s (50 ms) of samples.
+    assert g.spin_until(lambda: ctl.last_index() >= stopped + 400, 60), g.logs()
+    watchdog = [m.sample_index for m in ctl.measurements if m.status & STATUS.STATUS_WATCHDOG]
+    assert watchdog, g.logs()
+    if clock_mode == 'lockstep':
+        assert watchdog[0] == stopped + 2
+    else:
+        assert stopped + 40 <= watchdog[0] <= stopped + 120
+    assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02
+    assert 'watchdog' in g.logs()
+
+
+def call(g, client, request, timeout=10.0):
+    assert client.wait_for_service(timeout_sec=timeout)
+    spinner = Spinner(g)
+    try:
+        return client.call(request, timeout_sec=timeout)
+    finally:
+        spinner.stop()
+
+
+def test_emergency_stop_latches_until_reset(graph):
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    estop = g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)
+    reset = g.node.create_client(Trigger, '/bench/driver/reset')
+    assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
+    assert ctl.truth[-1].clutch1_coil_current_a > 0.9
+    estop.publish(Bool(data=True))
+    assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30)
+    mark = ctl.last_index()
+    assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
+    assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02  # commands still say 1.0 A
+    response = call(g, reset, Trigger.Request())
+    assert not response.success and 'still asserted' in response.message
+    estop.publish(Bool(data=False))
+    g.spin_until(lambda: False, 0.3)
+    assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 1)
+    response = call(g, reset, Trigger.Request())
+    assert response.success, response.message
+    mark = ctl.last_index()
+    assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
+    assert ctl.measurements[-1].status == STATUS.STATUS_OK
+    assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
+
+
+def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
+    g = graph()
+    gear = g.node.create_publisher(GearState, '/bench/gear_state', LATCHED_QOS)
+    ctl = ScriptedController(g, lambda k: (1.0, 1.0 if k >= 200 else 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 400, 60), g.logs()
+    tied = [m for m in ctl.measurements if m.status & STATUS.STATUS_TIE_UP]
+    assert tied, 'tie-up not detected'
+    assert final_truth(ctl, 'clutch1_coil_current_a') < 0.05
+    assert final_truth(ctl, 'clutch2_coil_current_a') < 0.05
+    gear.publish(GearState(state=GearState.STATE_UPSHIFTING, gear=1, target_gear=2,
+                           shift_active=True))
+    g.spin_until(lambda: False, 0.3)
+    reset = g.node.create_client(Trigger, '/bench/driver/reset')
+    assert call(g, reset, Trigger.Request()).success
+    mark = ctl.last_index()
+    assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
+    assert not ctl.measurements[-1].status & STATUS.STATUS_TIE_UP
+    assert final_truth(ctl, 'clutch2_coil_current_a') > 0.9
+    assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
+
+
+@pytest.mark.parametrize(('name', 'value', 'why'), [
+    ('torque_offset_nm', 500.0, 'out of range'), ('torque_gain', float('nan'), 'NaN')])
+def test_implausible_feedback_latches_a_sensor_fault(graph, name, value, why):
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
+    client = g.node.create_client(SetParameters, '/bench/driver/set_parameters')
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+        type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+    assert call(g, client, request).results[0].successful
+    assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_SENSOR_FAULT, 30), why
+    mark = ctl.last_index()
+    assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
+    assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02
+    assert 'fault latched' in g.logs()
+
+
+def test_invalid_parameter_is_refused_with_its_name(graph):
+    g = graph()
+    client = g.node.create_client(SetParameters, '/bench/driver/set_parameters')
+    request = SetParameters.Request(parameters=[Parameter(
+        name='watchdog_timeout_s',
+        value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
+    result = call(g, client, request).results[0]
+    assert not result.successful and 'watchdog_timeout_s' in result.reason
