@@ -87,7 +87,7 @@ def bench_graph(ros_env, tmp_path):
     logs = g.logs()
     codes = g.close()
     bench.close()
-    assert all(c in (0, -2) for c in codes), f"exit codes {codes}\n{logs}"
+    assert all(c in (0, -2) for c in codes), f'exit codes {codes}\n{logs}'
 
 
 def diag_values(diagnostics):

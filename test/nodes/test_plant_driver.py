@@ -84,7 +84,7 @@ def graph(ros_env, tmp_path):
     for g in graphs:
         logs = g.logs()
         codes = g.close()
-        assert all(c in (0, -2) for c in codes), f"exit codes {codes}\n{logs}"
+        assert all(c in (0, -2) for c in codes), f'exit codes {codes}\n{logs}'
 
 
 def step_input(k):
