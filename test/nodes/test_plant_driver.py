@@ -236,3 +236,21 @@ def test_invalid_parameter_is_refused_with_its_name(graph):
         value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
     result = call(g, client, request).results[0]
     assert not result.successful and 'watchdog_timeout_s' in result.reason
+
+
+@pytest.mark.parametrize(('executable', 'params', 'message'), [
+    ('driver', {'backend': 'can'}, "backend: 'can' is not 'sim' or 'udp'"),
+    ('plant', {'physics.coil_inductance_h': 0.0},
+     'physics.coil_inductance_h: must be positive'),
+])
+def test_invalid_start_parameters_exit_with_one_clear_line(ros_env, tmp_path, executable,
+                                                           params, message):
+    import subprocess
+
+    from helpers.graph import node_command
+
+    result = subprocess.run([str(c) for c in node_command(executable, params=params)],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert message in result.stdout
+    assert 'Traceback' not in result.stdout + result.stderr
