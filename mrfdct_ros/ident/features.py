@@ -16,7 +16,8 @@ from mrfdct_ros.ident.errors import IdentificationError
 from mrfdct_ros.ident.signals import Segment, check_finite, derivative, savgol_window
 from mrfdct_ros.ident.spec import ModelSpec
 
-__all__ = ['Features', 'compute_features', 'feature_names', 'lagged_features', 'lags',
+__all__ = ['Features', 'compute_features', 'feature_names', 'features_at', 'lagged_features',
+           'lags',
            'n_regimes', 'regimes',
            'snapshot_matrices', 'state_at', 'state_names']
 
@@ -93,6 +94,38 @@ def compute_features(segment: Segment, spec: ModelSpec) -> Features:
     start = window - 1 if spec.derivative.causal and max(
         max(i.derivatives) for i in spec.inputs) > 0 else 0
     return Features(segment.name, y[:, start:], f[:, start:], regime[start:], start)
+
+
+def features_at(spec: ModelSpec, values: dict[str, tuple[float, ...]]) -> tuple[np.ndarray, int]:
+    """Features and regime of one sample from each input channel's (value, d/dt, d2/dt2).
+
+    The online counterpart of compute_features, for a controller that has analytic
+    derivatives (e.g. of a torque reference).
+    """
+    def order(channel, k):
+        try:
+            return float(values[channel][k])
+        except (KeyError, IndexError):
+            raise IdentificationError(
+                f'model spec {spec.name!r}: needs derivative {k} of {channel!r}') from None
+
+    row = [order(i.channel, d) for i in spec.inputs for d in i.derivatives]
+    if spec.structure == 'lifted':
+        for i in spec.inputs:
+            value, rate = order(i.channel, 0), order(i.channel, 1)
+            scale = spec.lifted.scale.get(i.channel, 1.0)
+            rate_scale = spec.lifted.rate_scale.get(i.channel, 1.0)
+            row += [float(_observable(o, value, rate, scale, rate_scale))
+                    for o in spec.lifted.observables]
+    if spec.bias:
+        row.append(1.0)
+    regime = 0
+    if spec.structure == 'local_bank':
+        bank = spec.local_bank
+        level = int(np.digitize(order(bank.schedule_channel, 0), bank.edges))
+        falling = order(bank.schedule_channel, 1) < -bank.rate_deadband
+        regime = 2 * level + int(falling) if bank.split_direction else level
+    return np.array(row), regime
 
 
 def _observable(name, value, rate, scale, rate_scale):

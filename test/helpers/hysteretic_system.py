@@ -8,6 +8,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from mrfdct_ros.ident import Segment
+from mrfdct_ros.ident.excitation import excitation_current as package_excitation
 
 DT = 0.001
 
@@ -28,16 +29,8 @@ def simulate(current_a, tau_s=0.005, play_a=0.08, t_cap=40.0, i_h=1.2, drag=0.5,
 
 
 def excitation_current(duration_s=40.0, seed=1, i_max=2.0):
-    """Smoothed random levels plus a chirp, within [0, i_max] A."""
-    rng = np.random.default_rng(seed)
-    n = int(duration_s / DT)
-    t = np.arange(n) * DT
-    hold = int(0.15 / DT)
-    levels = np.repeat(rng.uniform(0.1, 0.9 * i_max, n // hold + 1), hold)[:n]
-    alpha = np.exp(-DT / 0.03)
-    smooth = lfilter([1 - alpha], [1, -alpha], levels, zi=[alpha * levels[0]])[0]
-    chirp = 0.4 * np.sin(2 * np.pi * (0.2 + 2.0 * t / duration_s) * t)
-    return np.clip(smooth + chirp, 0.0, i_max)
+    """The package's excitation signal, limited to [0, i_max] A."""
+    return np.clip(package_excitation(duration_s, DT, seed, high_a=0.9 * i_max), 0.0, i_max)
 
 
 def sine_current(frequency_hz, amplitude_a, bias_a, duration_s=4.0):
