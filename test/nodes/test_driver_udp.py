@@ -74,8 +74,10 @@ def bench_graph(ros_env, tmp_path):
     g.start('driver', 'driver', params_files=['driver.yaml'],
             # The fake bench shares this process's GIL with the test's executor, so its
             # replies can stall for tens of ms: a 0.3 s silence limit keeps the test honest.
+            # The same holds for this test's command publisher: a 0.3 s command watchdog.
             params={'backend': 'udp', 'bench_port': bench.port, 'diagnostics_period_s': 0.2,
-                    'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3})
+                    'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3,
+                    'watchdog_timeout_s': 0.3})
     measurements, diagnostics = [], []
     g.node.create_subscription(BenchMeasurement, '/bench/measurement', measurements.append,
                                STREAM_QOS)
@@ -130,9 +132,10 @@ def test_corrupt_checksums_are_dropped_and_end_in_a_feedback_fault(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
     assert g.spin_until(lambda: len(measurements) > 20, 30), g.logs()
     bench.mode = 'corrupt'
+    command_for(g, pub, 1.0, 0.5)  # replies sent before the switch may still be queued
     count = len(measurements)
     command_for(g, pub, 1.0, 1.0)
-    assert len(measurements) <= count + 2  # nothing corrupt got through
+    assert len(measurements) == count  # nothing corrupt got through
     assert g.spin_until(lambda: diagnostics and int(diag_values(diagnostics)['udp_bad']) > 50, 5)
     # corrupt feedback is no feedback: the stale-feedback fault drives zero
     assert 'feedback' in diag_values(diagnostics)['faults']

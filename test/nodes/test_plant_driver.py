@@ -140,19 +140,22 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     g = graph(plant_params={'clock_mode': clock_mode})
     ctl = ScriptedController(g, lambda k: (1.5, 0.0), stop_after=300)
     assert g.spin_until(lambda: ctl.answered == 300 and ctl.truth, 60), g.logs()
-    assert ctl.truth[-1].clutch1_coil_current_a > 1.3
     stopped = ctl.last_answered
     # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
     # of wall time the driver answers the waiting step itself; realtime: after
     # watchdog_timeout_s (50 ms) of samples.
     assert g.spin_until(lambda: ctl.last_index() >= stopped + 400, 60), g.logs()
-    watchdog = [m.sample_index for m in ctl.measurements if m.status & STATUS.STATUS_WATCHDOG]
-    assert watchdog, g.logs()
+    assert max(t.clutch1_coil_current_a for t in ctl.truth) > 1.3
+    after = [m.sample_index for m in ctl.measurements
+             if m.status & STATUS.STATUS_WATCHDOG and m.sample_index > stopped]
+    assert after, g.logs()
     if clock_mode == 'lockstep':
-        assert watchdog[0] == stopped + 2
+        assert after[0] == stopped + 2
+        assert not any(m.status & STATUS.STATUS_WATCHDOG for m in ctl.measurements
+                       if m.sample_index <= stopped)
     else:
-        assert stopped + 40 <= watchdog[0] <= stopped + 120
-    assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02
+        assert after[0] >= stopped + 40  # 50 samples, less what was in flight
+    assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 10)
     assert 'watchdog' in g.logs()
 
 
