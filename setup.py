@@ -10,6 +10,8 @@ PACKAGE = 'mrfdct_ros'
 CONSOLE_SCRIPTS = [
     'plant = mrfdct_ros.nodes.plant:main',
     'driver = mrfdct_ros.nodes.driver:main',
+    'torque_controller = mrfdct_ros.nodes.torque_controller:main',
+    'shift_scheduler = mrfdct_ros.nodes.shift_scheduler:main',
 ]
 
 setup(

@@ -7,12 +7,13 @@ at run time, so bags written by our tools and bags recorded on a ROS 2 system ag
 from __future__ import annotations
 
 import re
-import sys
 from functools import lru_cache
 from pathlib import Path
 
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+from mrfdct_ros.paths import find_data
 
 __all__ = ['INTERFACE_PACKAGE', 'find_msg_defs', 'interface_definitions', 'make_typestore']
 
@@ -29,19 +30,7 @@ _SECTION_SUFFIXES = {
 
 def find_msg_defs() -> Path:
     """Return the msg_defs folder: the source tree's, else the installed share/ copy."""
-    source_tree = Path(__file__).resolve().parents[2]
-    candidates = [source_tree / 'msg_defs', Path(sys.prefix) / 'share' / 'mrfdct_ros' / 'msg_defs']
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        candidates.append(Path(get_package_share_directory('mrfdct_ros')) / 'msg_defs')
-    except Exception:  # noqa: BLE001  (no ament index: not a ROS install, fall through)
-        pass
-    for candidate in candidates:
-        if (candidate / 'msg').is_dir():
-            return candidate
-    raise FileNotFoundError(
-        'msg_defs not found; looked in: ' + ', '.join(str(c) for c in candidates))
+    return find_data('msg_defs/msg').parent
 
 
 def interface_definitions(msg_defs: Path | None = None) -> dict[str, str]:

@@ -1,0 +1,265 @@
+"""Shift scheduler node: gear state, references, shifts (`ros2 run mrfdct_ros shift_scheduler`).
+
+Subscribes measurement (BenchMeasurement); publishes torque_reference (TorqueReference for
+step k + 1 on measurement k, with analytic derivatives and per-clutch shares) and gear_state
+(GearState, transient-local; shift_active tells the driver an overlap is legitimate). Serves
+the Shift action (shift), start_scenario (StartScenario) and stop_scenario (Trigger). The
+logic is mrfdct_ros.control.scheduler.ShiftScheduler.
+"""
+
+from __future__ import annotations
+
+from mrfdct_interfaces.action import Shift
+from mrfdct_interfaces.msg import BenchMeasurement, GearState, TorqueReference
+from mrfdct_interfaces.srv import StartScenario
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.node import Node
+from rclpy.task import Future
+from std_srvs.srv import Trigger
+
+from mrfdct_ros.control.scheduler import ScenarioError, ShiftScheduler, load_scenarios
+from mrfdct_ros.nodes.common import (
+    LATCHED_QOS,
+    STREAM_QOS,
+    declare_parameters,
+    parameter_values,
+    run_node,
+    seconds_from_stamp,
+    stamp_from_seconds,
+)
+from mrfdct_ros.paths import find_data
+
+__all__ = ['ShiftSchedulerNode', 'main']
+
+_PROFILE_NAMES = {Shift.Goal.PROFILE_LINEAR: 'linear', Shift.Goal.PROFILE_COSINE: 'cosine',
+                  Shift.Goal.PROFILE_S_CURVE: 's_curve'}
+
+
+def _default_scenarios() -> str:
+    return str(find_data('config/scenarios.yaml'))
+
+
+def _parameter_specs() -> dict[str, tuple]:
+    return {
+        'initial_gear': (1, 'gear engaged at start (1 or 2)', True),
+        'scenario_file': ('', 'scenarios YAML; empty: share/mrfdct_ros/config/scenarios.yaml',
+                          True),
+        'idle_torque_nm': (20.0, 'reference held when no scenario runs, N*m', True),
+        'dt_s': (0.001, 'sample time, s', True),
+        'hole_tolerance_nm': (10.0, 'torque-hole invariant: allowed shortfall, N*m', True),
+        'max_overlap_s': (0.05, 'tie-up invariant: longest overlap after handover, s', True),
+        'slip_speed_rad_s': (150.0, 'slip speed for the slip-energy estimate, rad/s', True),
+        'gear1_ratio': (2.425, 'output torque per clutch-1 torque, eta (1 + k)', True),
+    }
+
+
+def _validate(values: dict) -> str | None:
+    if values['initial_gear'] not in (1, 2):
+        return f"initial_gear: {values['initial_gear']} is not 1 or 2"
+    for key in ('dt_s', 'hole_tolerance_nm', 'max_overlap_s', 'slip_speed_rad_s',
+                'gear1_ratio'):
+        if not values[key] > 0:
+            return f'{key}: must be positive, got {values[key]}'
+    return None
+
+
+class ShiftSchedulerNode(Node):
+    """Owns the gear state and the torque reference.
+
+    Everything runs in one thread on the sample clock: services and action goals change the
+    scheduler for the next reference, and a shift goal's coroutine awaits a future that the
+    measurement callback completes.
+    """
+
+    def __init__(self):
+        """Declare parameters, load scenarios, wire topics, services and the action."""
+        super().__init__('shift_scheduler')
+        self._specs = _parameter_specs()
+        declare_parameters(self, self._specs, _validate)
+        values = parameter_values(self, self._specs)
+        path = values['scenario_file'] or _default_scenarios()
+        try:
+            self.scenarios = load_scenarios(path)
+        except ScenarioError as exc:
+            raise ValueError(str(exc)) from None
+        self.dt_s = float(values['dt_s'])
+        self.scheduler = ShiftScheduler(
+            dt_s=self.dt_s, gear=int(values['initial_gear']),
+            idle_torque_nm=float(values['idle_torque_nm']),
+            monitor_settings=dict(hole_tolerance_nm=float(values['hole_tolerance_nm']),
+                                  max_overlap_s=float(values['max_overlap_s']),
+                                  slip_speed_rad_s=float(values['slip_speed_rad_s']),
+                                  gear1_ratio=float(values['gear1_ratio'])))
+        self.sent: dict[int, object] = {}  # step -> Reference published for it
+        self.last_index = None
+        self.next_time_s = 0.0             # time of the next reference to be computed
+        self.shift_goal = None             # (goal handle, future) of the running Shift goal
+        self.reference_pub = self.create_publisher(TorqueReference, 'torque_reference',
+                                                   STREAM_QOS)
+        self.gear_pub = self.create_publisher(GearState, 'gear_state', LATCHED_QOS)
+        self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
+                                 STREAM_QOS)
+        self.create_service(StartScenario, 'start_scenario', self._on_start_scenario)
+        self.create_service(Trigger, 'stop_scenario', self._on_stop_scenario)
+        self.action = ActionServer(self, Shift, 'shift', execute_callback=self._execute_shift,
+                                   goal_callback=self._on_goal, cancel_callback=self._on_cancel)
+        self._published_state, self._published_progress = None, 0.0
+        self._publish_gear_state(force=True)
+        self.get_logger().info(f'shift scheduler ready: gear {self.scheduler.gear}, '
+                               f'{len(self.scenarios)} scenarios from {path}')
+
+    # --- sample clock --------------------------------------------------------------------
+
+    def _on_measurement(self, msg: BenchMeasurement) -> None:
+        if msg.sample_index == self.last_index:
+            return
+        t = seconds_from_stamp(msg.header.stamp)
+        first = self.last_index is None
+        self.last_index = msg.sample_index
+        if first:
+            self.next_time_s = t
+            self._publish_reference(msg.sample_index)
+        previous = self.sent.pop(msg.sample_index, None)
+        if previous is not None:
+            self.scheduler.observe(previous, msg.output_torque_nm)
+        self.next_time_s = t + self.dt_s
+        self._publish_reference(msg.sample_index + 1)
+        self._publish_gear_state()
+        if self.shift_goal is not None and msg.sample_index % 20 == 0:
+            self._publish_shift_feedback()
+
+    def _publish_reference(self, index: int) -> None:
+        t_s = self.next_time_s
+        reference, events = self.scheduler.reference(t_s)
+        self.sent[index] = reference
+        if len(self.sent) > 100:
+            for old in sorted(self.sent)[:50]:
+                del self.sent[old]
+        msg = TorqueReference(sample_index=index, gear=reference.gear, derivatives_valid=True)
+        msg.torque_nm, msg.torque_rate_nm_s, msg.torque_accel_nm_s2 = reference.torque
+        (msg.clutch1_torque_nm, msg.clutch1_torque_rate_nm_s,
+         msg.clutch1_torque_accel_nm_s2) = reference.clutch1
+        (msg.clutch2_torque_nm, msg.clutch2_torque_rate_nm_s,
+         msg.clutch2_torque_accel_nm_s2) = reference.clutch2
+        msg.header.stamp = stamp_from_seconds(t_s)
+        msg.header.frame_id = 'bench'
+        self.reference_pub.publish(msg)
+        if 'shift_done' in events:
+            self.get_logger().info(f"shift done: {events['shift_done']}")
+            if self.shift_goal is not None:
+                self.shift_goal[1].set_result(events['shift_done'])
+        if 'scenario_done' in events:
+            self.get_logger().info(f"scenario {events['scenario_done']} finished")
+
+    def _publish_gear_state(self, force: bool = False) -> None:
+        s = self.scheduler
+        state = (s.state, s.gear, s.target_gear, s.shift is not None,
+                 s.scenario.name if s.scenario else '')
+        progress = s.progress(self.next_time_s)
+        if not force and state == self._published_state and \
+                int(progress * 20) == int(self._published_progress * 20):
+            return
+        self._published_state, self._published_progress = state, progress
+        msg = GearState(state=state[0], gear=state[1], target_gear=state[2],
+                        shift_active=state[3], shift_progress=progress, scenario=state[4])
+        msg.header.stamp = stamp_from_seconds(self.next_time_s)
+        self.gear_pub.publish(msg)
+
+    # --- scenarios -----------------------------------------------------------------------
+
+    def _on_start_scenario(self, request, response):
+        scenario = self.scenarios.get(request.scenario)
+        response.accepted = False
+        if scenario is None:
+            response.message = (f'no scenario {request.scenario!r}; known: '
+                                f'{sorted(self.scenarios)}')
+        elif self.last_index is None:
+            response.message = 'no measurements yet: the bench is not running'
+        else:
+            try:
+                self.scheduler.start_scenario(scenario, self.next_time_s)
+                response.accepted = True
+                response.message = f'started {scenario.name}'
+                response.duration_s = scenario.duration_s
+            except ScenarioError as exc:
+                response.message = str(exc)
+        self.get_logger().info(f'start_scenario {request.scenario}: {response.message}')
+        return response
+
+    def _on_stop_scenario(self, request, response):
+        self.scheduler.stop_scenario(self.next_time_s)
+        response.success, response.message = True, 'holding the present torque'
+        return response
+
+    # --- the Shift action ----------------------------------------------------------------
+
+    def _on_goal(self, goal) -> GoalResponse:
+        busy = self.scheduler.shift is not None or self.scheduler.scenario is not None
+        if goal.target_gear not in (1, 2) or goal.profile not in _PROFILE_NAMES or \
+                not goal.handover_time_s > 0 or busy or self.last_index is None or \
+                goal.target_gear == self.scheduler.gear:
+            self.get_logger().warn(
+                f'shift goal rejected: target {goal.target_gear} (engaged '
+                f'{self.scheduler.gear}), profile {goal.profile}, handover '
+                f'{goal.handover_time_s} s, busy {busy}, running {self.last_index is not None}')
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        self.scheduler.cancel_shift(self.next_time_s)
+        return CancelResponse.ACCEPT
+
+    def _publish_shift_feedback(self) -> None:
+        handle, _ = self.shift_goal
+        progress = self.scheduler.progress(self.next_time_s)
+        reference = self.sent.get(self.last_index + 1)
+        feedback = Shift.Feedback(progress=progress)
+        feedback.phase = Shift.Feedback.PHASE_HANDOVER if progress < 1 else \
+            Shift.Feedback.PHASE_RELEASE
+        if reference is not None:
+            feedback.clutch1_torque_nm = reference.clutch1[0]
+            feedback.clutch2_torque_nm = reference.clutch2[0]
+        handle.publish_feedback(feedback)
+
+    @staticmethod
+    def _publish_shift_feedback_done(goal_handle, figures) -> None:
+        phase = Shift.Feedback.PHASE_PREPARE if figures['cancelled'] else \
+            Shift.Feedback.PHASE_DONE
+        goal_handle.publish_feedback(Shift.Feedback(
+            phase=phase, progress=0.0 if figures['cancelled'] else 1.0))
+
+    async def _execute_shift(self, goal_handle):
+        goal = goal_handle.request
+        result = Shift.Result(final_gear=self.scheduler.gear)
+        try:
+            self.scheduler.start_shift(goal.target_gear, goal.handover_time_s,
+                                       _PROFILE_NAMES[goal.profile], self.next_time_s)
+        except ScenarioError as exc:
+            goal_handle.abort()
+            result.success, result.message = False, str(exc)
+            return result
+        future = Future()
+        self.shift_goal = (goal_handle, future)
+        figures = await future
+        self.shift_goal = None
+        for key in ('shift_time_s', 'torque_dip_nm', 'torque_overshoot_nm',
+                    'torque_rate_rms_nm_s', 'torque_rate_peak_nm_s', 'slip_energy_j',
+                    'torque_hole_violations', 'tie_up_violations', 'final_gear'):
+            setattr(result, key, type(getattr(result, key))(figures[key]))
+        self._publish_shift_feedback_done(goal_handle, figures)
+        if figures['cancelled']:
+            goal_handle.canceled()
+            result.success, result.message = False, 'cancelled: back in the original gear'
+        else:
+            goal_handle.succeed()
+            result.success, result.message = True, 'shift complete'
+        return result
+
+
+def main(args=None):
+    """Entry point of `ros2 run mrfdct_ros shift_scheduler`."""
+    run_node(ShiftSchedulerNode, args)
+
+
+if __name__ == '__main__':
+    main()
