@@ -4,6 +4,7 @@
     initial_gear: 1
     scenario_file: ''             # empty: share/mrfdct_ros/config/scenarios.yaml
     idle_torque_nm: 20.0          # reference held when no scenario runs
+    autostart_scenario: ''        # started at the first measurement (reproducible in lockstep)
     dt_s: 0.001
     hole_tolerance_nm: 10.0       # torque-hole invariant: allowed shortfall
     max_overlap_s: 0.05           # tie-up invariant: longest overlap after the handover

@@ -45,6 +45,8 @@ def _parameter_specs() -> dict[str, tuple]:
         'scenario_file': ('', 'scenarios YAML; empty: share/mrfdct_ros/config/scenarios.yaml',
                           True),
         'idle_torque_nm': (20.0, 'reference held when no scenario runs, N*m', True),
+        'autostart_scenario': ('', 'scenario started at the first measurement (lockstep: '
+                               'the same step every run); empty: none', True),
         'dt_s': (0.001, 'sample time, s', True),
         'hole_tolerance_nm': (10.0, 'torque-hole invariant: allowed shortfall, N*m', True),
         'max_overlap_s': (0.05, 'tie-up invariant: longest overlap after handover, s', True),
@@ -82,6 +84,9 @@ class ShiftSchedulerNode(Node):
             self.scenarios = load_scenarios(path)
         except ScenarioError as exc:
             raise ValueError(str(exc)) from None
+        self.autostart = values['autostart_scenario']
+        if self.autostart and self.autostart not in self.scenarios:
+            raise ValueError(f'autostart_scenario: no scenario {self.autostart!r} in {path}')
         self.dt_s = float(values['dt_s'])
         self.scheduler = ShiftScheduler(
             dt_s=self.dt_s, gear=int(values['initial_gear']),
@@ -91,6 +96,7 @@ class ShiftSchedulerNode(Node):
                                   slip_speed_rad_s=float(values['slip_speed_rad_s']),
                                   gear1_ratio=float(values['gear1_ratio'])))
         self.sent: dict[int, object] = {}  # step -> Reference published for it
+        self.sent_msgs: dict[int, TorqueReference] = {}
         self.last_index = None
         self.next_time_s = 0.0             # time of the next reference to be computed
         self.shift_goal = None             # (goal handle, future) of the running Shift goal
@@ -112,14 +118,23 @@ class ShiftSchedulerNode(Node):
 
     def _on_measurement(self, msg: BenchMeasurement) -> None:
         if msg.sample_index == self.last_index:
+            # The lockstep bench offering the step again: someone missed its reference
+            # (a late joiner), so send the references for it and the next step again.
+            for index in (msg.sample_index, msg.sample_index + 1):
+                if index in self.sent_msgs:
+                    self.reference_pub.publish(self.sent_msgs[index])
             return
         t = seconds_from_stamp(msg.header.stamp)
         first = self.last_index is None
         self.last_index = msg.sample_index
         if first:
             self.next_time_s = t
+            if self.autostart:
+                self.scheduler.start_scenario(self.scenarios[self.autostart], t)
+                self.get_logger().info(f'started {self.autostart} at step {msg.sample_index}')
             self._publish_reference(msg.sample_index)
         previous = self.sent.pop(msg.sample_index, None)
+        self.sent_msgs.pop(msg.sample_index - 1, None)  # only the last two are offered again
         if previous is not None:
             self.scheduler.observe(previous, msg.output_torque_nm)
         self.next_time_s = t + self.dt_s
@@ -132,9 +147,6 @@ class ShiftSchedulerNode(Node):
         t_s = self.next_time_s
         reference, events = self.scheduler.reference(t_s)
         self.sent[index] = reference
-        if len(self.sent) > 100:
-            for old in sorted(self.sent)[:50]:
-                del self.sent[old]
         msg = TorqueReference(sample_index=index, gear=reference.gear, derivatives_valid=True)
         msg.torque_nm, msg.torque_rate_nm_s, msg.torque_accel_nm_s2 = reference.torque
         (msg.clutch1_torque_nm, msg.clutch1_torque_rate_nm_s,
@@ -144,6 +156,7 @@ class ShiftSchedulerNode(Node):
         msg.header.stamp = stamp_from_seconds(t_s)
         msg.header.frame_id = 'bench'
         self.reference_pub.publish(msg)
+        self.sent_msgs[index] = msg
         if 'shift_done' in events:
             self.get_logger().info(f"shift done: {events['shift_done']}")
             if self.shift_goal is not None:

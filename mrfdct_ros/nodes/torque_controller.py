@@ -192,6 +192,10 @@ class TorqueControllerNode(Node):
         self.last_measurement_wall = time.monotonic()
         if msg.sample_index == self.last_index:
             return  # a lockstep step offered again: it was answered already
+        if self.latest_reference is None:
+            # Nothing to track yet: stay silent, so a lockstep bench does not start before
+            # the scheduler is connected (the driver stays disarmed, currents zero).
+            return
         if self.values['wait_for_reference'] and msg.sample_index not in self.references and \
                 (self.latest_reference is None or
                  self.latest_reference.sample_index < msg.sample_index):

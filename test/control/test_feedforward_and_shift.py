@@ -1,0 +1,150 @@
+"""Feedforward from inverse models, shift profiles and the scheduler's state machine."""
+
+import numpy as np
+import pytest
+from helpers.models import excitation_segment, inverse_models
+
+from mrfdct_ros.control import ControllerConfig, TorqueControlCore, check_inverse_model
+from mrfdct_ros.control import references as refs
+from mrfdct_ros.control.closed_loop import run_closed_loop
+from mrfdct_ros.control.scheduler import ScenarioError, ShiftScheduler, load_scenarios
+from mrfdct_ros.control.shift import profile, split
+from mrfdct_ros.ident import Segment, fit_model
+from mrfdct_ros.ident.features import compute_features, features_at
+from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.plant import BenchPlant
+
+DT = 0.001
+
+
+@pytest.fixture(scope='module')
+def models():
+    return inverse_models()
+
+
+def test_features_at_equals_compute_features_on_exact_derivatives(models):
+    spec = models[1].spec
+    ref = refs.RaisedCosine(10.0, 50.0, 1.5)
+    t = np.arange(3000) * DT
+    value, rate, accel = ref.sample(t)
+    segment = Segment('sine', DT, {'output_torque_nm': value, 'clutch1_current_a': 0 * t})
+    batch = compute_features(segment, spec).f
+    for k in (500, 1500, 2500):  # inside: the SG estimate matches the analytic derivative
+        single, _ = features_at(spec, {'output_torque_nm': (value[k], rate[k], accel[k])})
+        assert np.allclose(single, batch[:, k], rtol=2e-3, atol=0.05)
+
+
+def test_inverse_model_checks_name_the_problem(models):
+    assert check_inverse_model(models[1], 1, DT) is None
+    assert 'not gear 2' in check_inverse_model(models[1], 2, DT)
+    assert 'differs' in check_inverse_model(models[1], 1, 0.002)
+    forward = fit_model(load_specs('config/model_specs.yaml')['gear1_forward_paper'],
+                        [excitation_segment(1, 20.0)])
+    assert 'not inverse' in check_inverse_model(forward, 1, DT)
+    core = TorqueControlCore(ControllerConfig())
+    assert core.set_model(2, models[1]) is not None and core.feedforward[2] is None
+
+
+def paper_group_rmse(models, mode, gear=1, frequency=1.5, amplitude=50.0, bias=10.0):
+    t = np.arange(4000) * DT
+    torque, rate, accel = refs.RaisedCosine(bias, amplitude, frequency).sample(t)
+    core = TorqueControlCore(ControllerConfig(mode=mode), models)
+    trace = run_closed_loop(BenchPlant(seed=3), core, gear, torque, rate, accel)
+    error = trace['reference_nm'][1000:] - trace['measured_nm'][1000:]
+    return float(np.sqrt(np.mean(error**2)))
+
+
+@pytest.mark.parametrize('group', [(1, 1.5, 50.0, 10.0), (2, 2.0, 40.0, 20.0)])
+def test_feedforward_pid_beats_either_part_alone(models, group):
+    rmse = {mode: paper_group_rmse(models, mode, *group)
+            for mode in ('feedforward_pid', 'pid', 'feedforward')}
+    assert rmse['feedforward_pid'] < rmse['pid'] < rmse['feedforward'], rmse
+
+
+@pytest.mark.parametrize('name', ['linear', 'cosine', 's_curve'])
+def test_profiles_run_from_0_to_1_with_consistent_derivatives(name):
+    s = np.linspace(0, 1, 2001)
+    phi, dphi, ddphi = profile(name, s)
+    assert phi[0] == 0.0 and phi[-1] == pytest.approx(1.0) and np.all(np.diff(phi) >= 0)
+    assert np.allclose(np.gradient(phi, s)[5:-5], dphi[5:-5], atol=1e-3)
+    if name != 'linear':
+        assert np.allclose(np.gradient(dphi, s)[5:-5], ddphi[5:-5], atol=2e-2)
+
+
+def test_split_shares_add_up_to_the_demand():
+    s = np.linspace(0, 1, 101)
+    off, on = split('s_curve', s, 0.3, 50.0, 10.0, 1.0)
+    for a, b, total in zip(off, on, (50.0, 10.0, 1.0), strict=True):
+        assert np.allclose(a + b, total)
+    assert on[0][0] == 0.0 and off[0][-1] == pytest.approx(0.0)
+
+
+def run_scheduler(scheduler, steps, measured=lambda ref: ref.torque[0]):
+    events = []
+    for k in range(steps):
+        reference, event = scheduler.reference(k * DT)
+        scheduler.observe(reference, measured(reference))
+        if event:
+            events.append((k, event))
+    return events
+
+
+def test_upshift_hands_the_demand_over_and_changes_gear():
+    scheduler = ShiftScheduler(gear=1, idle_torque_nm=40.0)
+    run_scheduler(scheduler, 10)
+    scheduler.start_shift(2, 0.3, 'cosine', 10 * DT)
+    assert scheduler.state == 3 and scheduler.target_gear == 2
+    events = run_scheduler(scheduler, 400)
+    (k, event), = events
+    figures = event['shift_done']
+    assert 300 <= k <= 312 and scheduler.gear == 2 and scheduler.state == 2
+    assert figures['torque_hole_violations'] == 0 and figures['tie_up_violations'] == 0
+    assert figures['shift_time_s'] == pytest.approx(0.3, abs=0.002)
+    reference, _ = scheduler.reference(0.5)
+    assert reference.clutch1[0] == 0.0 and reference.clutch2[0] == 40.0
+
+
+def test_cancelled_shift_returns_to_the_original_gear():
+    scheduler = ShiftScheduler(gear=1, idle_torque_nm=40.0)
+    scheduler.start_shift(2, 0.3, 'linear', 0.0)
+    run_scheduler(scheduler, 150)
+    scheduler.cancel_shift(0.15)
+    events = []
+    for k in range(150, 600):
+        reference, event = scheduler.reference(k * DT)
+        if event:
+            events.append(event)
+    assert events and events[0]['shift_done']['cancelled']
+    assert scheduler.gear == 1 and scheduler.shift is None
+    reference, _ = scheduler.reference(0.7)
+    assert reference.clutch2[0] == 0.0 and reference.clutch1[0] == 40.0
+
+
+def test_a_torque_hole_is_counted():
+    scheduler = ShiftScheduler(gear=1, idle_torque_nm=60.0)
+    scheduler.start_shift(2, 0.3, 'cosine', 0.0)
+    events = run_scheduler(scheduler, 400, measured=lambda ref: ref.torque[0] - 25.0)
+    assert events[0][1]['shift_done']['torque_hole_violations'] > 250
+    assert events[0][1]['shift_done']['torque_dip_nm'] == pytest.approx(25.0)
+
+
+def test_shipped_scenarios_and_the_sine_reading(tmp_path):
+    scenarios = load_scenarios('config/scenarios.yaml')
+    group = scenarios['gear1_group_a']
+    assert group.paper_rmse_nm == pytest.approx(3.855)
+    sine = group.segments[1].trajectory
+    values = sine.sample(np.arange(0, 1, DT))[0]
+    assert values.min() == pytest.approx(10.0) and values.max() == pytest.approx(60.0)
+    assert len([n for n in scenarios if n.startswith(('gear1_group', 'gear2_group'))]) == 10
+    series = scenarios['upshift_series']
+    scheduler = ShiftScheduler(gear=1)
+    scheduler.start_scenario(series, 0.0)
+    events = run_scheduler(scheduler, int(series.duration_s / DT) + 10)
+    shifts = [e['shift_done'] for _, e in events if 'shift_done' in e]
+    assert len(shifts) == 8 and all(s['tie_up_violations'] == 0 for s in shifts)
+    assert any('scenario_done' in e for _, e in events)
+    (tmp_path / 's.yaml').write_text('scenarios:\n  x: {type: sine, gear: 3}\n')
+    with pytest.raises(ScenarioError, match=r's\.yaml: scenario x: gear 3 is not 1 or 2'):
+        load_scenarios(tmp_path / 's.yaml')
+    with pytest.raises(ScenarioError, match='starts in gear 2; gear 1 is engaged'):
+        ShiftScheduler(gear=1).start_scenario(scenarios['gear2_group_a'], 0.0)

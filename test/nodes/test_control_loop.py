@@ -1,0 +1,185 @@
+"""Closed loop over DDS (lockstep): plant, driver, torque controller and shift scheduler."""
+
+
+import numpy as np
+import pytest
+from helpers.graph import Graph, Spinner
+from helpers.models import inverse_models
+
+rclpy = pytest.importorskip('rclpy')
+from mrfdct_interfaces.action import Shift  # noqa: E402
+from mrfdct_interfaces.msg import (  # noqa: E402
+    BenchMeasurement,
+    GearState,
+    PlantTruth,
+    TorqueReference,
+)
+from mrfdct_interfaces.srv import StartScenario  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+
+from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
+
+SCENARIOS = """
+sine_reading: raised_cosine
+settle_s: 0.5
+scenarios:
+  group_b: {type: sine, gear: 1, frequency_hz: 1.5, amplitude_nm: 50, bias_nm: 10, duration_s: 1.5}
+"""
+
+
+@pytest.fixture(scope='module')
+def model_dir(tmp_path_factory):
+    directory = tmp_path_factory.mktemp('models')
+    inverse_models(directory)
+    scenario_file = directory / 'scenarios.yaml'
+    scenario_file.write_text(SCENARIOS)
+    return directory
+
+
+class Recorder:
+    def __init__(self, g):
+        self.measurements, self.references, self.truth, self.gear = {}, {}, [], []
+        node = g.node
+        self.subs = [
+            node.create_subscription(BenchMeasurement, '/bench/measurement',
+                                     lambda m: self.measurements.setdefault(m.sample_index, m),
+                                     STREAM_QOS),
+            node.create_subscription(TorqueReference, '/bench/torque_reference',
+                                     lambda m: self.references.setdefault(m.sample_index, m),
+                                     STREAM_QOS),
+            node.create_subscription(PlantTruth, '/bench/truth', self.truth.append, STREAM_QOS),
+            node.create_subscription(GearState, '/bench/gear_state', self.gear.append,
+                                     LATCHED_QOS)]
+
+    def last(self):
+        return max(self.measurements) if self.measurements else -1
+
+    def rmse(self, start, stop):
+        errors = [self.references[k].torque_nm - self.measurements[k].output_torque_nm
+                  for k in range(start, stop) if k in self.references and k in self.measurements]
+        assert len(errors) > 0.95 * (stop - start)
+        return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_params=None):
+    g = Graph(env, log_dir)
+    recorder = Recorder(g)
+    g.start('plant', 'plant', params_files=['plant.yaml'])
+    g.start('driver', 'driver', params_files=['driver.yaml'])
+    g.start('controller', 'torque_controller', params_files=['controller.yaml'], params={
+        'gear1_inverse_model': model_dir / 'gear1_inverse.yaml',
+        'gear2_inverse_model': model_dir / 'gear2_inverse.yaml', **(controller_params or {})})
+    g.start('scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
+            params={'scenario_file': model_dir / 'scenarios.yaml', **(scheduler_params or {})})
+    return g, recorder
+
+
+def call(g, client, request):
+    assert client.wait_for_service(timeout_sec=30), g.logs()
+    spinner = Spinner(g)
+    try:
+        return client.call(request, timeout_sec=30)
+    finally:
+        spinner.stop()
+
+
+def set_mode(g, mode):
+    client = g.node.create_client(SetParameters, '/bench/torque_controller/set_parameters')
+    request = SetParameters.Request(parameters=[Parameter(name='mode', value=ParameterValue(
+        type=ParameterType.PARAMETER_STRING, string_value=mode))])
+    assert call(g, client, request).results[0].successful
+
+
+def run_group(g, recorder):
+    client = g.node.create_client(StartScenario, '/bench/start_scenario')
+    response = call(g, client, StartScenario.Request(scenario='group_b'))
+    assert response.accepted, response.message
+    start = recorder.last()
+    steps = int(round(response.duration_s / 0.001))
+    assert g.spin_until(lambda: recorder.last() >= start + steps + 5, 120), g.logs()
+    return recorder.rmse(start + 600, start + steps)  # after the settling hold
+
+
+def test_feedforward_pid_beats_pid_alone_and_feedforward_alone(ros_env, tmp_path, model_dir):
+    g, recorder = start_graph(ros_env, tmp_path, model_dir)
+    try:
+        assert g.spin_until(lambda: recorder.last() > 100, 60), g.logs()
+        rmse = {}
+        for mode in ('feedforward_pid', 'pid', 'feedforward'):
+            set_mode(g, mode)
+            rmse[mode] = run_group(g, recorder)
+        assert rmse['feedforward_pid'] < rmse['pid'] < rmse['feedforward'], rmse
+        assert rmse['feedforward_pid'] < 4.54  # the paper's group b
+    finally:
+        g.close()
+
+
+def autostart_run(env, log_dir, model_dir, steps):
+    g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'})
+    try:
+        assert g.spin_until(lambda: recorder.last() >= steps, 120), g.logs()
+        return {k: (m.clutch1_current_a, m.clutch2_current_a, m.output_torque_nm)
+                for k, m in recorder.measurements.items() if k <= steps}
+    finally:
+        g.close()
+
+
+def test_closed_loop_runs_with_the_same_seed_are_identical(ros_env, tmp_path, model_dir):
+    first = autostart_run(ros_env, tmp_path, model_dir, 1500)
+    second = autostart_run(ros_env, tmp_path, model_dir, 1500)
+    common = sorted(set(first) & set(second))
+    assert len(common) > 1400
+    assert [first[k] for k in common] == [second[k] for k in common]
+    assert np.ptp([first[k][2] for k in common]) > 30.0  # the sine really ran
+
+
+def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSINE,
+               cancel_after_s=None):
+    assert client.wait_for_server(timeout_sec=30), g.logs()
+    goal = Shift.Goal(target_gear=target, handover_time_s=handover, profile=profile)
+    feedback = []
+    future = client.send_goal_async(goal, feedback_callback=feedback.append)
+    assert g.spin_until(future.done, 30)
+    handle = future.result()
+    assert handle.accepted
+    if cancel_after_s is not None:
+        g.spin_until(lambda: False, cancel_after_s)
+        handle.cancel_goal_async()
+    result = handle.get_result_async()
+    assert g.spin_until(result.done, 120), g.logs()
+    return result.result().result, feedback
+
+
+def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_path, model_dir):
+    g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})
+    try:
+        client = ActionClient(g.node, Shift, '/bench/shift')
+        assert g.spin_until(lambda: recorder.last() > 800, 60), g.logs()  # settled at 40
+        result, feedback = send_shift(g, client, 2)
+        assert result.success, result.message
+        assert result.final_gear == 2
+        assert result.tie_up_violations == 0 and result.torque_hole_violations == 0
+        assert result.torque_dip_nm < 8.0
+        assert result.shift_time_s == pytest.approx(0.3, abs=0.01)
+        assert feedback and any(0 < f.feedback.progress < 1 for f in feedback)
+        statuses = [m.status for m in recorder.measurements.values()]
+        assert not any(s & BenchMeasurement.STATUS_TIE_UP for s in statuses)
+        assert g.spin_until(lambda: recorder.gear and recorder.gear[-1].state == 2, 10)
+        settle = recorder.last()
+        assert g.spin_until(lambda: recorder.last() > settle + 300, 60)
+        assert recorder.truth[-1].clutch1_coil_current_a < 0.05   # clutch 1 released
+        # a downshift cancelled half way hands the torque back: gear 2, clutch 1 off again
+        result, _ = send_shift(g, client, 1, handover=0.6, cancel_after_s=0.15)
+        assert not result.success and 'cancelled' in result.message
+        assert result.final_gear == 2 and result.tie_up_violations == 0
+        assert g.spin_until(lambda: recorder.gear[-1].state == 2 and
+                            not recorder.gear[-1].shift_active, 10)
+        mark = recorder.last()
+        assert g.spin_until(lambda: recorder.last() > mark + 400, 60)
+        assert recorder.truth[-1].clutch1_coil_current_a < 0.05
+        assert recorder.measurements[recorder.last()].status & ~16 == 0  # no fault bits
+        assert abs(recorder.measurements[recorder.last()].output_torque_nm - 40.0) < 5.0
+    finally:
+        g.close()
