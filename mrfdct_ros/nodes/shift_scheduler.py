@@ -147,6 +147,9 @@ class ShiftSchedulerNode(Node):
         t_s = self.next_time_s
         reference, events = self.scheduler.reference(t_s)
         self.sent[index] = reference
+        if len(self.sent) > 100:  # steps never measured (realtime): forget them
+            for old in [k for k in self.sent if k < index - 50]:
+                del self.sent[old]
         msg = TorqueReference(sample_index=index, gear=reference.gear, derivatives_valid=True)
         msg.torque_nm, msg.torque_rate_nm_s, msg.torque_accel_nm_s2 = reference.torque
         (msg.clutch1_torque_nm, msg.clutch1_torque_rate_nm_s,
