@@ -40,6 +40,7 @@ def _parameter_specs() -> dict[str, tuple]:
         'clock_mode': ('lockstep', 'lockstep (reproducible, publishes /clock) or realtime', True),
         'lockstep_timeout_s': (0.05, "wall time to wait for a step's command, s"),
         'seed': (0, 'seed of every random draw (sensor noise)'),
+        'publish_truth': (True, 'publish the ground-truth topic every step', True),
     }
     for f in fields(PlantParams):
         default = f.default
@@ -77,7 +78,8 @@ class PlantNode(Node):
         self._build(values)
         self.measurement_pub = self.create_publisher(BenchMeasurement, 'raw_measurement',
                                                      STREAM_QOS)
-        self.truth_pub = self.create_publisher(PlantTruth, 'truth', STREAM_QOS)
+        self.truth_pub = self.create_publisher(PlantTruth, 'truth', STREAM_QOS) \
+            if values['publish_truth'] else None
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) \
             if self.lockstep else None
         self.create_subscription(ClutchCurrents, 'coil_drive', self._on_command, STREAM_QOS)
@@ -122,10 +124,11 @@ class PlantNode(Node):
         measurement.header.stamp = stamp
         measurement.header.frame_id = 'bench'
         self.measurement_pub.publish(measurement)
-        truth_msg = PlantTruth(sample_index=k, **truth)
-        truth_msg.header.stamp = stamp
-        truth_msg.header.frame_id = 'bench'
-        self.truth_pub.publish(truth_msg)
+        if self.truth_pub is not None:
+            truth_msg = PlantTruth(sample_index=k, **truth)
+            truth_msg.header.stamp = stamp
+            truth_msg.header.frame_id = 'bench'
+            self.truth_pub.publish(truth_msg)
         self._last_publish_wall = time.monotonic()
 
     def _advance(self, command) -> None:

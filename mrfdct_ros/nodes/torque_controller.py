@@ -55,6 +55,7 @@ def _parameter_specs() -> dict[str, tuple]:
         'wait_for_reference': (True, "hold a measurement until its step's reference arrives "
                                '(lockstep: reproducible)'),
         'reference_wait_s': (0.25, 'longest such wait (wall), s'),
+        'state_every_n': (1, 'publish controller_state every n-th step (1: every step)', True),
         'gear1_inverse_model': ('', 'inverse model file for gear 1 (clutch 1)'),
         'gear2_inverse_model': ('', 'inverse model file for gear 2 (clutch 2)'),
     }
@@ -85,6 +86,8 @@ def _validate(values: dict) -> str | None:
         return f"mode: {values['mode']!r} is not one of {MODES}"
     if values['derivative_on'] not in ('error', 'measurement'):
         return f"derivative_on: {values['derivative_on']!r} is not 'error' or 'measurement'"
+    if values['state_every_n'] < 1:
+        return f"state_every_n: must be >= 1, got {values['state_every_n']}"
     for key in ('i_max_a', 'dt_nominal_s', 'dt_max_s', 'stale_reference_s',
                 'stale_measurement_s', 'reference_wait_s'):
         if not values[key] > 0:
@@ -250,6 +253,8 @@ class TorqueControllerNode(Node):
             command.header.stamp = measurement.header.stamp
         command.header.frame_id = 'bench'
         self.command_pub.publish(command)
+        if int(index) % self.values['state_every_n']:
+            return
         state = ControllerState(sample_index=int(index), mode=_MODE_CODES[self.values['mode']],
                                 gear=int(self.core.active_clutch),
                                 enabled=bool(self.values['enabled'] and step is not None),
