@@ -80,6 +80,7 @@ class TorqueControlCore:
                                  config.dt_nominal_s, dt_max=config.dt_max_s)
         self.feedforward: dict[int, InverseFeedforward | None] = {1: None, 2: None}
         self.active_clutch = 1
+        self.last_shares = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         for gear, model in (models or {}).items():
             error = self.set_model(gear, model)
             if error:
@@ -89,7 +90,10 @@ class TorqueControlCore:
         """Use model as gear's feedforward; returns the reason if refused (old one kept)."""
         error = check_inverse_model(model, gear, self.config.dt_nominal_s)
         if error is None:
-            self.feedforward[gear] = InverseFeedforward(model)
+            feedforward = InverseFeedforward(model)
+            # a swap mid-run starts the new model settled on the present reference (no bump)
+            feedforward.reset(self.last_shares[gear - 1][0])
+            self.feedforward[gear] = feedforward
         return error
 
     def set_mode(self, mode: str) -> None:
@@ -115,6 +119,7 @@ class TorqueControlCore:
         """Commands (A) for both clutches for this step."""
         mode = self.config.mode
         shares = reference.shares()
+        self.last_shares = shares
         ff = np.zeros(2)
         for j, share in enumerate(shares, start=1):
             filt = self.feedforward[j]
@@ -130,10 +135,9 @@ class TorqueControlCore:
         error = reference.torque[0] - measured_nm
         if mode == 'feedforward':
             return ControlStep(commands, ff, 0.0, 0.0, 0.0,
-                               bool(np.any(commands != ff)), active, error)
+                               bool(commands[active - 1] != ff[active - 1]), active, error)
         out = self.pid.update(reference.torque[0], measured_nm, time_s,
                               feedforward=float(ff[active - 1]))
         commands[active - 1] = out.command
-        return ControlStep(commands, ff, out.p, out.i, out.d,
-                           out.saturated or bool(np.any(np.clip(ff, 0, None) != ff)),
-                           active, error)
+        # the idle clutch's feedforward clipped at zero is normal, not saturation
+        return ControlStep(commands, ff, out.p, out.i, out.d, out.saturated, active, error)

@@ -183,3 +183,42 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         assert abs(recorder.measurements[recorder.last()].output_torque_nm - 40.0) < 5.0
     finally:
         g.close()
+
+
+def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
+        ros_env, tmp_path, model_dir):
+    from builtin_interfaces.msg import Time
+    from helpers import processes
+    from mrfdct_interfaces.msg import ControllerState, ModelFit, StateSpaceModel
+
+    from mrfdct_ros.ident import LinearModel
+    from mrfdct_ros.ident.model_msg import model_to_msg
+
+    g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 30.0})
+    try:
+        states = []
+        g.node.create_subscription(ControllerState, '/bench/controller_state', states.append,
+                                   STREAM_QOS)
+        models_pub = g.node.create_publisher(StateSpaceModel, '/bench/models', LATCHED_QOS)
+        assert g.spin_until(lambda: recorder.last() > 300 and states, 60), g.logs()
+        gear1 = LinearModel.load(model_dir / 'gear1_inverse.yaml')
+        wrong = model_to_msg(gear1, StateSpaceModel, ModelFit, Time)
+        wrong.gear = 2  # claims gear 2, but the model file says gear 1
+        models_pub.publish(wrong)
+        assert g.spin_until(lambda: 'keeps its model' in g.logs(), 20), g.logs()
+        before = states[-1].clutch1_command_a
+        gear1.model_id = 'gear1_hot_swapped'
+        models_pub.publish(model_to_msg(gear1, StateSpaceModel, ModelFit, Time))
+        assert g.spin_until(lambda: states[-1].model_id == 'gear1_hot_swapped', 20), g.logs()
+        assert before > 0.1 and abs(states[-1].clutch1_command_a - before) < 0.05  # no bump
+        assert not states[-1].saturated
+        # the scheduler dies: references go stale, the controller commands zero
+        scheduler = next(p for p in g.procs if p.log_path.name == 'scheduler.log')
+        processes.stop(scheduler)
+        assert g.spin_until(lambda: states[-1].clutch1_command_a == 0.0 and
+                            not states[-1].enabled, 30), g.logs()
+        mark = recorder.last()
+        assert g.spin_until(lambda: recorder.last() > mark + 20, 30)
+        assert recorder.truth[-1].clutch1_coil_current_a < 0.3
+    finally:
+        g.close()
