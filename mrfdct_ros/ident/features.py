@@ -77,18 +77,8 @@ def compute_features(segment: Segment, spec: ModelSpec) -> Features:
                 raise IdentificationError(f'segment {segment.name}: {exc}') from None
         return cache[key]
 
-    rows = [deriv(i.channel, d) for i in spec.inputs for d in i.derivatives]
-    if spec.structure == 'lifted':
-        for i in spec.inputs:
-            value, rate = deriv(i.channel, 0), deriv(i.channel, 1)
-            scale = spec.lifted.scale.get(i.channel, 1.0)
-            rate_scale = spec.lifted.rate_scale.get(i.channel, 1.0)
-            rows += [_observable(o, value, rate, scale, rate_scale)
-                     for o in spec.lifted.observables]
     n = len(segment)
-    if spec.bias:
-        rows.append(np.ones(n))
-    f = np.vstack(rows)
+    f = np.vstack(_rows(spec, deriv, np.ones(n)))
     y = np.vstack([segment.channel(s) for s in spec.states])
     regime = regimes(spec, deriv) if spec.structure == 'local_bank' else np.zeros(n, int)
     start = window - 1 if spec.derivative.causal and max(
@@ -109,23 +99,24 @@ def features_at(spec: ModelSpec, values: dict[str, tuple[float, ...]]) -> tuple[
             raise IdentificationError(
                 f'model spec {spec.name!r}: needs derivative {k} of {channel!r}') from None
 
-    row = [order(i.channel, d) for i in spec.inputs for d in i.derivatives]
+    row = np.array([float(v) for v in _rows(spec, order, 1.0)])
+    regime = int(regimes(spec, order)) if spec.structure == 'local_bank' else 0
+    return row, regime
+
+
+def _rows(spec: ModelSpec, deriv, ones) -> list:
+    """Feature rows from deriv(channel, order), arrays (a segment) or floats (one sample)."""
+    rows = [deriv(i.channel, d) for i in spec.inputs for d in i.derivatives]
     if spec.structure == 'lifted':
         for i in spec.inputs:
-            value, rate = order(i.channel, 0), order(i.channel, 1)
+            value, rate = deriv(i.channel, 0), deriv(i.channel, 1)
             scale = spec.lifted.scale.get(i.channel, 1.0)
             rate_scale = spec.lifted.rate_scale.get(i.channel, 1.0)
-            row += [float(_observable(o, value, rate, scale, rate_scale))
-                    for o in spec.lifted.observables]
+            rows += [_observable(o, value, rate, scale, rate_scale)
+                     for o in spec.lifted.observables]
     if spec.bias:
-        row.append(1.0)
-    regime = 0
-    if spec.structure == 'local_bank':
-        bank = spec.local_bank
-        level = int(np.digitize(order(bank.schedule_channel, 0), bank.edges))
-        falling = order(bank.schedule_channel, 1) < -bank.rate_deadband
-        regime = 2 * level + int(falling) if bank.split_direction else level
-    return np.array(row), regime
+        rows.append(ones)
+    return rows
 
 
 def _observable(name, value, rate, scale, rate_scale):
@@ -146,7 +137,7 @@ def regimes(spec: ModelSpec, deriv) -> np.ndarray:
     level = np.digitize(deriv(bank.schedule_channel, 0), bank.edges)
     if not bank.split_direction:
         return level
-    falling = deriv(bank.schedule_channel, 1) < -bank.rate_deadband
+    falling = np.asarray(deriv(bank.schedule_channel, 1) < -bank.rate_deadband)
     return 2 * level + falling.astype(int)
 
 
