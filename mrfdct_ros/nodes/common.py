@@ -83,6 +83,12 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
     except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
         print(f'error: {exc}', flush=True)
         raise SystemExit(2) from None
+    except RuntimeError:
+        # Ctrl-C shuts the context down while the executor may be taking a message; rclpy
+        # then raises from the take ("Unable to convert call argument"). Only then is it
+        # harmless.
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()
