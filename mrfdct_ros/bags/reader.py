@@ -1,0 +1,181 @@
+"""Read numeric series from rosbag2 bags by field path, and make identification segments.
+
+A field path names a topic and a numeric field of its messages, nested fields and array
+elements included: '/cmd:data', '/wrench:wrench.torque.z', '/joint_states:effort[1]'.
+Samples are timed by the message header stamp or by the bag's log time. Any type whose
+definition is embedded in the bag (MCAP) is read; otherwise the standard Jazzy types and
+mrfdct_interfaces from msg_defs are used.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from mrfdct_ros.bags.typestore import make_typestore
+from mrfdct_ros.ident.signals import Segment
+
+__all__ = ['BagError', 'FieldPath', 'read_series', 'segments_from_bags']
+
+_STEP = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$')
+
+
+class BagError(ValueError):
+    """A bag, topic or field that cannot be read as asked; the message names which."""
+
+
+@dataclass(frozen=True)
+class FieldPath:
+    """topic + a path of (field, optional index) steps into its messages."""
+
+    topic: str
+    steps: tuple[tuple[str, int | None], ...]
+    text: str
+
+    @classmethod
+    def parse(cls, text: str) -> FieldPath:
+        """Parse '/topic:field.sub[2]'."""
+        topic, sep, path = text.partition(':')
+        if not sep or not topic.startswith('/') or not path:
+            raise BagError(f'field path {text!r}: expected /topic:field[.field][index]')
+        steps = []
+        for part in path.split('.'):
+            match = _STEP.match(part)
+            if not match:
+                raise BagError(f'field path {text!r}: {part!r} is not a field name[index]')
+            steps.append((match.group(1), int(match.group(2)) if match.group(2) else None))
+        return cls(topic, tuple(steps), text)
+
+    def extract(self, message, where: str) -> float:
+        """The numeric value this path names in one message."""
+        value = message
+        for name, index in self.steps:
+            if not hasattr(value, name):
+                known = [f for f in getattr(value, '__dataclass_fields__', {})
+                         if not f.isupper() and not f.startswith('__')]
+                raise BagError(f'{where}: {self.text}: no field {name!r} in '
+                               f'{type(value).__name__} (fields: {known})')
+            value = getattr(value, name)
+            if index is not None:
+                try:
+                    value = value[index]
+                except (IndexError, TypeError):
+                    raise BagError(f'{where}: {self.text}: no element [{index}] in {name!r} '
+                                   f'(length {len(value) if hasattr(value, "__len__") else 0})'
+                                   ) from None
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+            raise BagError(f'{where}: {self.text}: {type(value).__name__} is not a number')
+        return float(value)
+
+
+def _open(paths: list[Path]) -> AnyReader:
+    missing = [str(p) for p in paths if not p.exists()]
+    if missing:
+        raise BagError(f'bag not found: {", ".join(missing)}')
+    try:
+        reader = AnyReader(paths, default_typestore=make_typestore())
+        reader.open()
+    except Exception as exc:  # noqa: BLE001  (rosbags raises many kinds; name file and reason)
+        raise BagError(f'{", ".join(map(str, paths))}: cannot read bag ({exc})') from None
+    return reader
+
+
+def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header'
+                ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{channel: (t_s, values)} for each channel's field path, in bag order."""
+    if time_source not in ('header', 'log'):
+        raise BagError(f"time_source: {time_source!r} is not 'header' or 'log'")
+    path = Path(bag)
+    parsed = {channel: FieldPath.parse(text) for channel, text in fields.items()}
+    reader = _open([path])
+    try:
+        topics = {c.topic: c for c in reader.connections}
+        for channel, field in parsed.items():
+            if field.topic not in topics:
+                raise BagError(f'{path}: no topic {field.topic} (channel {channel}); topics: '
+                               f'{sorted(topics)}')
+        wanted = {f.topic for f in parsed.values()}
+        samples: dict[str, tuple[list, list]] = {c: ([], []) for c in parsed}
+        connections = [topics[t] for t in wanted]
+        try:
+            for connection, timestamp, raw in reader.messages(connections=connections):
+                message = reader.deserialize(raw, connection.msgtype)
+                where = f'{path}: {connection.topic} ({connection.msgtype})'
+                for channel, field in parsed.items():
+                    if field.topic != connection.topic:
+                        continue
+                    if time_source == 'header':
+                        header = getattr(message, 'header', None)
+                        if header is None:
+                            raise BagError(f'{where}: no header stamp; use time_source: log')
+                        t = header.stamp.sec + header.stamp.nanosec * 1e-9
+                    else:
+                        t = timestamp * 1e-9
+                    samples[channel][0].append(t)
+                    samples[channel][1].append(field.extract(message, where))
+        except BagError:
+            raise
+        except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
+            raise BagError(f'{path}: cannot read messages ({exc})') from None
+    finally:
+        reader.close()
+    series = {}
+    for channel, (times, values) in samples.items():
+        if not times:
+            raise BagError(f'{path}: {parsed[channel].topic} has no messages '
+                           f'(channel {channel})')
+        series[channel] = (np.asarray(times), np.asarray(values))
+    return series
+
+
+def _intervals(t: np.ndarray, limit: float) -> list[tuple[float, float]]:
+    breaks = np.flatnonzero(np.diff(t) > limit)
+    starts = np.r_[0, breaks + 1]
+    ends = np.r_[breaks, len(t) - 1]
+    return [(t[a], t[b]) for a, b in zip(starts, ends, strict=True) if b > a]
+
+
+def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: str = 'header',
+                       max_gap_factor: float = 3.0, min_duration_s: float = 0.0
+                       ) -> list[Segment]:
+    """Uniformly sampled segments where every channel has data, split at any channel's gap.
+
+    Channels from different topics are interpolated onto one grid of step dt_s inside the
+    intervals they all cover; nothing is interpolated across a gap longer than
+    max_gap_factor * dt_s. Timestamps of a channel must be strictly increasing.
+    """
+    segments = []
+    for bag in [bags] if isinstance(bags, (str, Path)) else bags:
+        series = read_series(bag, fields, time_source)
+        covered = None
+        for channel, (t, v) in series.items():
+            bad = np.flatnonzero(~np.isfinite(v))
+            if bad.size:
+                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): {bad.size} '
+                               f'non-finite value(s), first at t = {t[bad[0]]:.6f} s')
+            steps = np.diff(t)
+            if np.any(steps <= 0):
+                k = int(np.flatnonzero(steps <= 0)[0])
+                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): timestamps not '
+                               f'increasing at message {k + 1} ({t[k]:.9f} s, then '
+                               f'{t[k + 1]:.9f} s)')
+            mine = _intervals(t, max_gap_factor * dt_s)
+            covered = mine if covered is None else [
+                (max(a0, b0), min(a1, b1)) for a0, a1 in covered for b0, b1 in mine
+                if max(a0, b0) < min(a1, b1)]
+        for index, (start, stop) in enumerate(covered or []):
+            n = int(np.floor((stop - start) / dt_s + 1e-9)) + 1
+            if n < 2 or (n - 1) * dt_s < min_duration_s:
+                continue
+            grid = start + dt_s * np.arange(n)
+            values = {c: np.interp(grid, t, v) for c, (t, v) in series.items()}
+            name = Path(bag).name if len(covered) == 1 else f'{Path(bag).name}#{index}'
+            segments.append(Segment(name, dt_s, values, t0_s=float(start),
+                                    meta={'bag': str(bag)}))
+    if not segments:
+        raise BagError(f'{bags}: no interval where every channel has data')
+    return segments

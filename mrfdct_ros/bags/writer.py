@@ -1,0 +1,52 @@
+"""Write rosbag2 MCAP bags of our (and standard) types without a ROS install."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys.store import Typestore
+
+from mrfdct_ros.bags.typestore import make_typestore
+
+__all__ = ['BagWriter']
+
+
+class BagWriter:
+    """Context manager: `with BagWriter(path) as bag: bag.write(topic, type, t_ns, msg)`.
+
+    Message definitions are embedded, so any MCAP reader can decode the bag. The bag is
+    rosbag2 version 9 (Jazzy) with MCAP storage.
+    """
+
+    def __init__(self, path: str | Path, typestore: Typestore | None = None):
+        """Create a new bag directory at path (it must not exist)."""
+        self.path = Path(path)
+        if self.path.exists():
+            raise FileExistsError(f'{self.path}: already exists; a bag is never overwritten')
+        self.typestore = typestore or make_typestore()
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._connections = {}
+        self.count = 0
+
+    def __enter__(self) -> BagWriter:
+        """Open the bag."""
+        self._writer.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """Close it (also on errors, so what was written stays readable)."""
+        self._writer.close()
+
+    def write(self, topic: str, msgtype: str, timestamp_ns: int, message) -> None:
+        """Serialise message (a typestore object, or CDR bytes) as topic's next message."""
+        connection = self._connections.get(topic)
+        if connection is None:
+            connection = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            self._connections[topic] = connection
+        elif connection.msgtype != msgtype:
+            raise ValueError(f'{topic}: already written as {connection.msgtype}, not {msgtype}')
+        data = message if isinstance(message, (bytes, bytearray, memoryview)) else \
+            self.typestore.serialize_cdr(message, msgtype)
+        self._writer.write(connection, int(timestamp_ns), data)
+        self.count += 1
