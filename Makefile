@@ -54,6 +54,8 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
 	colcon --log-base $(COLCON_WORK)/log build --merge-install \
 		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
 		--base-paths . msg_defs --packages-select mrfdct_ros
+	# `ros2 run mrfdct_ros mrfdct-identify` on a ROS install; on PATH in the venv too
+	ln -sf ../lib/mrfdct_ros/mrfdct-identify $(VENV)/bin/mrfdct-identify
 	touch $@
 
 test: setup

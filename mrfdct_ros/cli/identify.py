@@ -1,0 +1,156 @@
+"""mrfdct-identify: identify a DMDc model from rosbag2 bags, offline, without ROS.
+
+    mrfdct-identify TRAIN_BAG... --spec gear1_inverse_best [--hold-out BAG...] -o model.yaml
+
+Channels of the spec are read from the bags by field path. The defaults take the bench's
+calibrated measurement topic (/bench/measurement, BenchMeasurement); --field CHANNEL=PATH maps
+a channel to any numeric field of any topic (e.g. output_torque_nm=/wrench:wrench.torque.z).
+Prints the model, its free-run metrics per segment and the spectral radius; writes the model
+YAML atomically and, with --plot, a PNG of measured against free-run simulated output.
+Exit code 0 on success, 1 with a one-line reason on any failure, 2 for bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from mrfdct_ros.bags.reader import BagError, segments_from_bags
+from mrfdct_ros.ident import IdentificationError, fit_model
+from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.paths import find_data
+
+__all__ = ['main']
+
+DEFAULT_TOPIC = '/bench/measurement'
+DEFAULT_FIELDS = ('clutch1_current_a', 'clutch2_current_a', 'output_torque_nm',
+                  'input_speed_rad_s', 'output_speed_rad_s')
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='mrfdct-identify', description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split('\n\n', 2)[2])
+    parser.add_argument('bags', nargs='+', type=Path, help='training bags (dirs or .mcap)')
+    parser.add_argument('--spec', required=True,
+                        help='spec name in --spec-file (e.g. gear1_forward_best)')
+    parser.add_argument('--spec-file', type=Path, default=None,
+                        help='YAML of named specs (default: installed config/model_specs.yaml)')
+    parser.add_argument('--hold-out', nargs='*', type=Path, default=[], metavar='BAG',
+                        help='bags used only for validation')
+    parser.add_argument('--field', action='append', default=[], metavar='CHANNEL=/TOPIC:PATH',
+                        help=f'map a channel to a field path (default {DEFAULT_TOPIC}:CHANNEL)')
+    parser.add_argument('--time-source', choices=('header', 'log'), default='header',
+                        help='time samples by header stamp (default) or by bag log time')
+    parser.add_argument('-o', '--output', type=Path, required=True, help='model YAML to write')
+    parser.add_argument('--plot', type=Path, default=None, help='PNG of the free-run fit')
+    parser.add_argument('--min-fit', type=float, default=None,
+                        help='refuse the model if a held-out free-run fit %% is below this')
+    return parser
+
+
+def _fields(spec, overrides: list[str]) -> dict[str, str]:
+    channels = list(spec.states) + [i.channel for i in spec.inputs]
+    fields = {c: f'{DEFAULT_TOPIC}:{c}' for c in channels}
+    for item in overrides:
+        channel, sep, path = item.partition('=')
+        if not sep or channel not in fields:
+            raise IdentificationError(f'--field {item!r}: expected CHANNEL=/topic:field with '
+                                      f'CHANNEL one of {channels}')
+        fields[channel] = path
+    return fields
+
+
+def _table(model) -> str:
+    lines = [f'model {model.model_id}: {model.spec.structure}, {model.spec.direction}, '
+             f'gear {model.spec.gear}, dt {model.dt_s} s, spectral radius '
+             f'{model.spectral_radius:.6f}',
+             f'  states  {model.state_names}', f'  inputs  {model.input_names}', '',
+             f'  {"segment":<28} {"held out":>8} {"samples":>8} {"fit %":>7} {"RMSE":>9} '
+             f'{"max err":>9} {"VAF %":>7} {"1-step %":>8}']
+    for f in model.fits:
+        lines.append(f"  {f['segment']:<28} {str(f['held_out']):>8} {f['samples']:>8} "
+                     f"{f['fit_percent']:7.2f} {f['rmse']:9.4f} {f['max_abs_error']:9.4f} "
+                     f"{f['vaf_percent']:7.2f} {f['one_step_fit_percent']:8.2f}")
+    return '\n'.join(lines)
+
+
+def _plot(model, segments, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(segments), 1, figsize=(10, 2.6 * len(segments)), squeeze=False)
+    for ax, segment in zip(axes[:, 0], segments, strict=True):
+        y, y_hat = model.free_run(segment)
+        t = segment.t0_s + np.arange(y.shape[1]) * segment.dt_s
+        ax.plot(t, y[0], label='measured', lw=0.8)
+        ax.plot(t, y_hat[0], label='free-run model', lw=0.8)
+        ax.set_title(segment.name + (' (held out)' if segment.held_out else ''), fontsize=9)
+        ax.set_ylabel(model.output_names[0])
+    axes[-1, 0].set_xlabel('time, s')
+    axes[0, 0].legend(loc='upper right', fontsize=8)
+    fig.tight_layout()
+    temporary = path.with_name(f'.{path.name}.tmp.png')
+    fig.savefig(temporary, dpi=110)
+    plt.close(fig)
+    temporary.replace(path)
+
+
+def run(args) -> int:
+    """Identify, print, write; raises IdentificationError or BagError on refusal."""
+    spec_file = args.spec_file or find_data('config/model_specs.yaml')
+    specs = load_specs(spec_file)
+    if args.spec not in specs:
+        raise IdentificationError(f'{spec_file}: no spec {args.spec!r}; known: {sorted(specs)}')
+    spec = specs[args.spec]
+    fields = _fields(spec, args.field)
+    train = segments_from_bags(args.bags, fields, spec.dt_s, args.time_source,
+                               spec.max_gap_factor)
+    held_out = segments_from_bags(args.hold_out, fields, spec.dt_s, args.time_source,
+                                  spec.max_gap_factor) if args.hold_out else []
+    for segment in held_out:
+        segment.held_out = True
+    provenance = {'source_bags': [str(b) for b in args.bags + args.hold_out],
+                  'source_topics': [f'{c}={p}' for c, p in fields.items()],
+                  'window_start_s': min(s.t0_s for s in train),
+                  'window_end_s': max(s.t0_s + len(s) * s.dt_s for s in train),
+                  'tool': 'mrfdct-identify'}
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')  # conditioning warnings are kept in the provenance
+        model = fit_model(spec, train, held_out, provenance=provenance,
+                          model_id=args.output.stem)
+    print(_table(model))
+    for warning in model.provenance.get('warnings', []):
+        print(f'  warning: {warning}')
+    if args.min_fit is not None:
+        low = [f for f in model.fits if f['held_out'] and f['fit_percent'] < args.min_fit]
+        if low:
+            raise IdentificationError(
+                f"held-out fit {low[0]['fit_percent']:.2f} % on {low[0]['segment']} is below "
+                f'--min-fit {args.min_fit} %; no model written')
+    model.save(args.output)
+    print(f'wrote {args.output}')
+    if args.plot:
+        _plot(model, train + held_out, args.plot)
+        print(f'wrote {args.plot}')
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of mrfdct-identify."""
+    args = _parser().parse_args(argv)
+    try:
+        return run(args)
+    except (IdentificationError, BagError, FileNotFoundError) as exc:
+        print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
