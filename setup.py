@@ -12,6 +12,7 @@ CONSOLE_SCRIPTS = [
     'driver = mrfdct_ros.nodes.driver:main',
     'torque_controller = mrfdct_ros.nodes.torque_controller:main',
     'shift_scheduler = mrfdct_ros.nodes.shift_scheduler:main',
+    'dmdc_identifier = mrfdct_ros.nodes.dmdc_identifier:main',
     'mrfdct-identify = mrfdct_ros.cli.identify:main',
 ]
 

@@ -7,6 +7,4 @@ from mrfdct_ros.bags.typestore import (
     make_typestore,
 )
 
-# reader and writer import the identification core; import them as submodules:
-# mrfdct_ros.bags.reader, mrfdct_ros.bags.writer
 __all__ = ['INTERFACE_PACKAGE', 'find_msg_defs', 'interface_definitions', 'make_typestore']

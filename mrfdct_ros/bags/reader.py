@@ -146,7 +146,8 @@ def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: s
 
     Channels from different topics are interpolated onto one grid of step dt_s inside the
     intervals they all cover; nothing is interpolated across a gap longer than
-    max_gap_factor * dt_s. Timestamps of a channel must be strictly increasing.
+    max_gap_factor * dt_s. Timestamps of a channel must not go backwards; repeated stamps
+    (a sample offered again) keep their first message.
     """
     segments = []
     for bag in [bags] if isinstance(bags, (str, Path)) else bags:
@@ -158,11 +159,17 @@ def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: s
                 raise BagError(f'{bag}: channel {channel} ({fields[channel]}): {bad.size} '
                                f'non-finite value(s), first at t = {t[bad[0]]:.6f} s')
             steps = np.diff(t)
-            if np.any(steps <= 0):
-                k = int(np.flatnonzero(steps <= 0)[0])
-                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): timestamps not '
-                               f'increasing at message {k + 1} ({t[k]:.9f} s, then '
+            if np.any(steps < 0):
+                k = int(np.flatnonzero(steps < 0)[0])
+                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): timestamps go '
+                               f'backwards at message {k + 1} ({t[k]:.9f} s, then '
                                f'{t[k + 1]:.9f} s)')
+            if np.any(steps == 0):
+                # A repeated stamp is the same sample offered again (a lockstep bench waiting
+                # for its command); the first copy is kept.
+                keep = np.r_[True, steps > 0]
+                t, v = t[keep], v[keep]
+                series[channel] = (t, v)
             mine = _intervals(t, max_gap_factor * dt_s)
             covered = mine if covered is None else [
                 (max(a0, b0), min(a1, b1)) for a0, a1 in covered for b0, b1 in mine

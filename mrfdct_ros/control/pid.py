@@ -12,7 +12,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 __all__ = ['PidGains', 'PidController', 'PidOutput']
 
@@ -128,7 +128,3 @@ class PidController:
         self._last_error = error
         self._last_feedforward = feedforward
         return PidOutput(p=p, i=i, d=d, command=command, saturated=command != unclamped)
-
-    def with_gains(self, **changes) -> PidGains:
-        """Current gains with some fields changed (for set_gains)."""
-        return replace(self.gains, **changes)

@@ -127,10 +127,9 @@ class TorqueControlCore:
                 value = filt.step(*share)  # always stepped: its state stays consistent
                 ff[j - 1] = value if mode != 'pid' else 0.0
         active = 1 if shares[0][0] >= shares[1][0] else 2
-        if active != self.active_clutch:
+        if active != self.active_clutch:  # the on-coming clutch takes over the PID, bumpless
             self.active_clutch = active
             self.pid.set_gains(self.config.gains[active])
-            self.pid.integral = 0.0 if mode == 'feedforward' else self.pid.integral
         commands = np.clip(ff, 0.0, self.config.i_max_a)
         error = reference.torque[0] - measured_nm
         if mode == 'feedforward':

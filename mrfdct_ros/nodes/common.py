@@ -23,6 +23,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+# a list default is a string array (the only kind the nodes declare)
 _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
@@ -38,7 +39,8 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
         default, description = spec[0], spec[1]
         read_only = len(spec) > 2 and spec[2]
         node.declare_parameter(name, default, ParameterDescriptor(
-            name=name, type=_TYPES[type(default)], description=description,
+            name=name, type=_TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY),
+            description=description,
             read_only=bool(read_only)))
 
     def on_set(parameters):

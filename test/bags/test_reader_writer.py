@@ -75,6 +75,15 @@ def test_round_trip_identifies_the_same_model_as_the_data_itself(tmp_path):
     assert len(segments_from_bags(mcap, fields, DT)[0]) == 20_000
 
 
+def test_repeated_stamps_keep_the_first_sample(tmp_path):
+    with BagWriter(tmp_path / 'repeats') as bag:
+        for k, t in enumerate([0.0, 0.0, 0.0, 0.001, 0.002, 0.003]):
+            bag.write('/m', 'mrfdct_interfaces/msg/BenchMeasurement', k,
+                      measurement(k, t, float(k), 10.0))
+    (segment,) = segments_from_bags(tmp_path / 'repeats', {'i': '/m:clutch1_current_a'}, DT)
+    assert segment.channels['i'].tolist() == [0.0, 3.0, 4.0, 5.0]
+
+
 def test_log_time_and_gaps_split_segments(tmp_path):
     write_plant_bag(tmp_path / 'gappy', n=6000, gap_at=(3000, 3100))
     fields = {'torque': '/bench/measurement:output_torque_nm'}
@@ -136,7 +145,7 @@ def test_nan_and_non_monotonic_stamps_are_named(tmp_path):
             bag.write('/m', 'mrfdct_interfaces/msg/BenchMeasurement', k,
                       measurement(k, t, 1.0, float('nan') if k == 4 else 10.0))
     fields = {'i': '/m:clutch1_current_a'}
-    with pytest.raises(BagError, match='timestamps not increasing at message 3'):
+    with pytest.raises(BagError, match='timestamps go backwards at message 3'):
         segments_from_bags(tmp_path / 'bad', fields, DT)
     with pytest.raises(BagError, match=r'1 non-finite value\(s\), first at t = 0\.003000'):
         segments_from_bags(tmp_path / 'bad', {'t': '/m:output_torque_nm'}, DT)

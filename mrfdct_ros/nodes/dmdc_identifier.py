@@ -1,0 +1,241 @@
+"""DMDc identifier node: models from bags and captures (`ros2 run mrfdct_ros dmdc_identifier`).
+
+Action identify (Identify): bag paths + a model spec (YAML: a spec name from the node's
+spec_file, or a full spec mapping, plus optional `fields`, `hold_out` bags, `time_source`)
+-> the model, its metrics and file; progress feedback; cancellable between stages.
+Accepted models are written to model_directory and published on models (StateSpaceModel,
+transient-local); unstable models or a held-out fit below min_fit_percent are refused with
+the reason in the result. Services start_capture / stop_capture record topics to an MCAP
+bag (raw CDR as received, definitions embedded) so "record, then identify" works without
+`ros2 bag`; a capture is closed on shutdown so it stays readable.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import yaml
+from builtin_interfaces.msg import Time
+from mrfdct_interfaces.action import Identify
+from mrfdct_interfaces.msg import ModelFit, StateSpaceModel
+from mrfdct_interfaces.srv import StartCapture, StopCapture
+from rclpy.action import ActionServer, CancelResponse
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from mrfdct_ros.bags.reader import BagError, segments_from_bags
+from mrfdct_ros.bags.typestore import make_typestore
+from mrfdct_ros.bags.writer import BagWriter
+from mrfdct_ros.ident import IdentificationError, ModelSpec, fit_model
+from mrfdct_ros.ident.model_msg import model_to_msg
+from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.nodes.common import (
+    LATCHED_QOS,
+    declare_parameters,
+    parameter_values,
+    run_node,
+)
+from mrfdct_ros.paths import find_data
+
+__all__ = ['DmdcIdentifierNode', 'main']
+
+CAPTURE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _parameter_specs() -> dict[str, tuple]:
+    return {
+        'model_directory': ('models', 'where accepted models are written'),
+        'spec_file': ('', 'named model specs; empty: share/mrfdct_ros/config/model_specs.yaml'),
+        'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %'),
+        'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
+    }
+
+
+def _validate(values: dict) -> str | None:
+    if not 0.0 <= values['min_fit_percent'] <= 100.0:
+        return f"min_fit_percent: {values['min_fit_percent']} is not within 0..100"
+    return None
+
+
+class DmdcIdentifierNode(Node):
+    """Identification from bags, and capture of live topics into bags."""
+
+    def __init__(self):
+        """Declare parameters, load the spec file, create the action and services."""
+        super().__init__('dmdc_identifier')
+        self._specs = _parameter_specs()
+        declare_parameters(self, self._specs, _validate)
+        self.values = parameter_values(self, self._specs)
+        spec_file = self.values['spec_file'] or str(find_data('config/model_specs.yaml'))
+        try:
+            self.named_specs = load_specs(spec_file)
+        except IdentificationError as exc:
+            raise ValueError(str(exc)) from None
+        self.typestore = make_typestore()
+        self.capture: BagWriter | None = None
+        self.capture_subs = []
+        self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
+        self.action = ActionServer(self, Identify, 'identify', execute_callback=self._identify,
+                                   cancel_callback=lambda _: CancelResponse.ACCEPT)
+        self.create_service(StartCapture, 'start_capture', self._on_start_capture)
+        self.create_service(StopCapture, 'stop_capture', self._on_stop_capture)
+        self.get_logger().info(f'identifier ready: {len(self.named_specs)} specs from '
+                               f"{spec_file}, models to {self.values['model_directory']}")
+
+    def destroy_node(self):
+        """Close a running capture first, so the bag stays readable."""
+        self._close_capture()
+        return super().destroy_node()
+
+    # --- identification ------------------------------------------------------------------
+
+    def _spec(self, text: str) -> tuple[ModelSpec, dict]:
+        try:
+            request = yaml.safe_load(text) or {}
+        except yaml.YAMLError as exc:
+            raise IdentificationError(f'spec_yaml: not valid YAML ({exc})') from None
+        if isinstance(request, str):
+            request = {'spec': request}
+        if not isinstance(request, dict) or 'spec' not in request:
+            raise IdentificationError("spec_yaml: expected 'spec: NAME' or 'spec: {...}' "
+                                      '(optional fields, hold_out, time_source)')
+        spec = request['spec']
+        if isinstance(spec, str):
+            if spec not in self.named_specs:
+                raise IdentificationError(f'no spec {spec!r}; known: {sorted(self.named_specs)}')
+            spec = self.named_specs[spec]
+        else:
+            spec = ModelSpec.from_dict(spec)
+        return spec, request
+
+    def _identify(self, goal_handle):
+        goal = goal_handle.request
+        result = Identify.Result()
+
+        def feedback(stage, progress):
+            goal_handle.publish_feedback(Identify.Feedback(stage=stage, progress=progress))
+
+        try:
+            spec, request = self._spec(goal.spec_yaml)
+            channels = list(spec.states) + [i.channel for i in spec.inputs]
+            fields = {c: f'/bench/measurement:{c}' for c in channels}
+            fields.update(request.get('fields', {}))
+            time_source = request.get('time_source', 'header')
+            feedback('reading', 0.1)
+            train = segments_from_bags([Path(p) for p in goal.bag_paths], fields, spec.dt_s,
+                                       time_source, spec.max_gap_factor)
+            hold_out = [Path(p) for p in request.get('hold_out', [])]
+            validate = segments_from_bags(hold_out, fields, spec.dt_s, time_source,
+                                          spec.max_gap_factor) if hold_out else []
+            for segment in validate:
+                segment.held_out = True
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                result.message = 'cancelled before fitting'
+                return result
+            feedback('fitting', 0.5)
+            with warnings.catch_warnings():
+                warnings.simplefilter('ignore')
+                model = fit_model(spec, train, validate, provenance={
+                    'source_bags': list(goal.bag_paths) + [str(p) for p in hold_out],
+                    'source_topics': [f'{c}={p}' for c, p in fields.items()],
+                    'window_start_s': min(s.t0_s for s in train),
+                    'window_end_s': max(s.t0_s + len(s) * s.dt_s for s in train)})
+            feedback('validating', 0.8)
+            low = [f for f in model.fits if f['held_out'] and
+                   f['fit_percent'] < self.values['min_fit_percent']]
+            if low:
+                raise IdentificationError(
+                    f"held-out fit {low[0]['fit_percent']:.2f} % on {low[0]['segment']} is "
+                    f"below min_fit_percent {self.values['min_fit_percent']}")
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+                result.message = 'cancelled before writing'
+                return result
+            feedback('writing', 0.9)
+            directory = Path(goal.output_directory or self.values['model_directory'])
+            path = model.save(directory / f'{model.model_id}.yaml')
+        except (IdentificationError, BagError, FileNotFoundError) as exc:
+            goal_handle.abort()
+            result.success, result.message = False, str(exc)
+            self.get_logger().warn(f'identification refused: {exc}')
+            return result
+        message = model_to_msg(model, StateSpaceModel, ModelFit, Time)
+        message.header.stamp = self.get_clock().now().to_msg()
+        self.models_pub.publish(message)
+        goal_handle.succeed()
+        result.success = True
+        result.message = f'identified {model.model_id}'
+        result.model_ids, result.model_paths, result.models = [model.model_id], [str(path)], \
+            [message]
+        self.get_logger().info(f'{result.message} -> {path}')
+        return result
+
+    # --- capture -------------------------------------------------------------------------
+
+    def _on_start_capture(self, request, response):
+        response.success = False
+        if self.capture is not None:
+            response.message = f'a capture is running: {self.capture.path}'
+            return response
+        topics = list(request.topics) or list(self.values['capture_topics'])
+        known = dict(self.get_topic_names_and_types())
+        missing = [t for t in topics if t not in known]
+        if missing:
+            response.message = f'topics not on the graph yet: {missing}'
+            return response
+        try:
+            self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore)
+            self.capture.__enter__()
+        except (FileExistsError, OSError) as exc:
+            self.capture, response.message = None, str(exc)
+            return response
+        for topic in topics:
+            ros_type = known[topic][0]                     # e.g. mrfdct_interfaces/msg/X
+            package, _, name = ros_type.split('/')
+            module = __import__(f'{package}.msg', fromlist=[name])
+            self.capture_subs.append(self.create_subscription(
+                getattr(module, name), topic, self._recorder(topic, ros_type), CAPTURE_QOS,
+                raw=True))
+        response.success = True
+        response.bag_path = str(self.capture.path)
+        response.message = f'recording {topics}'
+        self.get_logger().info(f'capture to {self.capture.path}: {topics}')
+        return response
+
+    def _recorder(self, topic: str, ros_type: str):
+        def record(raw: bytes):
+            if self.capture is not None:
+                self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
+        return record
+
+    def _close_capture(self):
+        for sub in self.capture_subs:
+            self.destroy_subscription(sub)
+        self.capture_subs = []
+        capture, self.capture = self.capture, None
+        if capture is not None:
+            capture.__exit__(None, None, None)
+        return capture
+
+    def _on_stop_capture(self, request, response):
+        capture = self._close_capture()
+        if capture is None:
+            response.success, response.message = False, 'no capture is running'
+            return response
+        response.success = True
+        response.bag_path = str(capture.path)
+        response.messages_written = capture.count
+        response.message = f'{capture.count} messages in {capture.path}'
+        self.get_logger().info(f'capture stopped: {response.message}')
+        return response
+
+
+def main(args=None):
+    """Entry point of `ros2 run mrfdct_ros dmdc_identifier`."""
+    run_node(DmdcIdentifierNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,101 @@
+"""Identifier node over DDS: capture live topics to MCAP, then identify through the action."""
+
+import numpy as np
+import pytest
+from helpers.graph import Graph, Spinner
+
+rclpy = pytest.importorskip('rclpy')
+from mrfdct_interfaces.action import Identify  # noqa: E402
+from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, StateSpaceModel  # noqa: E402
+from mrfdct_interfaces.srv import StartCapture, StopCapture  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+
+from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
+from mrfdct_ros.ident import LinearModel, Segment, fit_model  # noqa: E402
+from mrfdct_ros.ident.excitation import excitation_current  # noqa: E402
+from mrfdct_ros.ident.spec import load_specs  # noqa: E402
+from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
+
+EXCITATION = excitation_current(8.0, seed=3)
+
+
+def call(g, client, request):
+    assert client.wait_for_service(timeout_sec=30), g.logs()
+    spinner = Spinner(g)
+    try:
+        return client.call(request, timeout_sec=30)
+    finally:
+        spinner.stop()
+
+
+def identify(g, client, bags, spec_yaml, output):
+    assert client.wait_for_server(timeout_sec=30), g.logs()
+    feedback = []
+    future = client.send_goal_async(Identify.Goal(bag_paths=[str(b) for b in bags],
+                                                  spec_yaml=spec_yaml,
+                                                  output_directory=str(output)),
+                                    feedback_callback=feedback.append)
+    assert g.spin_until(future.done, 30)
+    result = future.result().get_result_async()
+    assert g.spin_until(result.done, 120), g.logs()
+    return result.result().result, feedback
+
+
+def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_path):
+    g = Graph(ros_env, tmp_path)
+    try:
+        measured = {}
+        g.node.create_subscription(BenchMeasurement, '/bench/measurement',
+                                   lambda m: measured.setdefault(m.sample_index, m), STREAM_QOS)
+        models = []
+        g.node.create_subscription(StateSpaceModel, '/bench/models', models.append,
+                                   LATCHED_QOS)
+        pub = g.node.create_publisher(ClutchCurrents, '/bench/current_command', STREAM_QOS)
+        g.start('plant', 'plant', params_files=['plant.yaml'])
+        g.start('driver', 'driver', params_files=['driver.yaml'])
+        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
+        assert g.spin_until(lambda: pub.get_subscription_count() > 0 and
+                            g.node.count_publishers('/bench/measurement') > 0, 30), g.logs()
+        capture = call(g, g.node.create_client(StartCapture, '/bench/start_capture'),
+                       StartCapture.Request(bag_path=str(tmp_path / 'capture'),
+                                            topics=['/bench/measurement']))
+        assert capture.success, capture.message
+        g.spin_until(lambda: False, 1.0)  # the recorder's subscription matches
+        # drive the excitation in lockstep: one command per measurement
+        def answer(msg):
+            k = msg.sample_index
+            if k < len(EXCITATION):
+                pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=EXCITATION[k]))
+        g.node.create_subscription(BenchMeasurement, '/bench/measurement', answer, STREAM_QOS)
+        assert g.spin_until(lambda: max(measured, default=0) >= len(EXCITATION) - 1, 120)
+        g.spin_until(lambda: False, 1.0)
+        stop = call(g, g.node.create_client(StopCapture, '/bench/stop_capture'),
+                    StopCapture.Request())
+        assert stop.success and stop.messages_written >= len(EXCITATION), stop.message
+        # identify through the action from the captured bag
+        result, feedback = identify(g, ActionClient(g.node, Identify, '/bench/identify'),
+                                    [stop.bag_path], 'spec: gear1_forward_best', tmp_path / 'm')
+        assert result.success, result.message
+        assert [f.feedback.stage for f in feedback][:2] == ['reading', 'fitting']
+        assert g.spin_until(lambda: models, 10) and models[-1].model_id == result.model_ids[0]
+        from_action = LinearModel.load(result.model_paths[0])
+        # the same samples straight from the subscription give the same model
+        spec = load_specs('config/model_specs.yaml')['gear1_forward_best']
+        (segment,) = segments_from_bags(stop.bag_path, {
+            c: f'/bench/measurement:{c}' for c in ('output_torque_nm', 'clutch1_current_a')},
+            spec.dt_s)
+        k0 = int(round(segment.t0_s / spec.dt_s))
+        steps = range(k0, k0 + len(segment))
+        direct = Segment('direct', spec.dt_s, {
+            'output_torque_nm': [measured[k].output_torque_nm for k in steps],
+            'clutch1_current_a': [measured[k].clutch1_current_a for k in steps]})
+        reference = fit_model(spec, [direct])
+        assert np.allclose(from_action.a, reference.a, rtol=1e-9)
+        assert np.allclose(from_action.b, reference.b, rtol=1e-9)
+        # a refusal comes back with its reason and writes nothing
+        result, _ = identify(g, ActionClient(g.node, Identify, '/bench/identify'),
+                             [stop.bag_path], 'spec: nope', tmp_path / 'refused')
+        assert not result.success and "no spec 'nope'" in result.message
+        assert not (tmp_path / 'refused').exists()
+    finally:
+        g.close()
