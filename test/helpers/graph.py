@@ -61,6 +61,15 @@ class Graph:
             self.executor.spin_once(timeout_sec=step)
         return True
 
+    def call(self, client, request, timeout=30.0):
+        """Blocking service call while a background thread spins this graph's executor."""
+        assert client.wait_for_service(timeout_sec=timeout), self.logs()
+        spinner = Spinner(self)
+        try:
+            return client.call(request, timeout_sec=timeout)
+        finally:
+            spinner.stop()
+
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
 

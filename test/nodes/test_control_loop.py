@@ -3,7 +3,7 @@
 
 import numpy as np
 import pytest
-from helpers.graph import Graph, Spinner
+from helpers.graph import Graph
 from helpers.models import inverse_models
 
 rclpy = pytest.importorskip('rclpy')
@@ -76,25 +76,16 @@ def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_param
     return g, recorder
 
 
-def call(g, client, request):
-    assert client.wait_for_service(timeout_sec=30), g.logs()
-    spinner = Spinner(g)
-    try:
-        return client.call(request, timeout_sec=30)
-    finally:
-        spinner.stop()
-
-
 def set_mode(g, mode):
     client = g.node.create_client(SetParameters, '/bench/torque_controller/set_parameters')
     request = SetParameters.Request(parameters=[Parameter(name='mode', value=ParameterValue(
         type=ParameterType.PARAMETER_STRING, string_value=mode))])
-    assert call(g, client, request).results[0].successful
+    assert g.call(client, request).results[0].successful
 
 
 def run_group(g, recorder):
     client = g.node.create_client(StartScenario, '/bench/start_scenario')
-    response = call(g, client, StartScenario.Request(scenario='group_b'))
+    response = g.call(client, StartScenario.Request(scenario='group_b'))
     assert response.accepted, response.message
     start = recorder.last()
     steps = int(round(response.duration_s / 0.001))

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from helpers.graph import Graph, Spinner
+from helpers.graph import Graph
 
 rclpy = pytest.importorskip('rclpy')
 from mrfdct_interfaces.action import Identify  # noqa: E402
@@ -17,15 +17,6 @@ from mrfdct_ros.ident.spec import load_specs  # noqa: E402
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 
 EXCITATION = excitation_current(8.0, seed=3)
-
-
-def call(g, client, request):
-    assert client.wait_for_service(timeout_sec=30), g.logs()
-    spinner = Spinner(g)
-    try:
-        return client.call(request, timeout_sec=30)
-    finally:
-        spinner.stop()
 
 
 def identify(g, client, bags, spec_yaml, output):
@@ -56,7 +47,7 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
         assert g.spin_until(lambda: pub.get_subscription_count() > 0 and
                             g.node.count_publishers('/bench/measurement') > 0, 30), g.logs()
-        capture = call(g, g.node.create_client(StartCapture, '/bench/start_capture'),
+        capture = g.call(g.node.create_client(StartCapture, '/bench/start_capture'),
                        StartCapture.Request(bag_path=str(tmp_path / 'capture'),
                                             topics=['/bench/measurement']))
         assert capture.success, capture.message
@@ -69,7 +60,7 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         g.node.create_subscription(BenchMeasurement, '/bench/measurement', answer, STREAM_QOS)
         assert g.spin_until(lambda: max(measured, default=0) >= len(EXCITATION) - 1, 120)
         g.spin_until(lambda: False, 1.0)
-        stop = call(g, g.node.create_client(StopCapture, '/bench/stop_capture'),
+        stop = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
                     StopCapture.Request())
         assert stop.success and stop.messages_written >= len(EXCITATION), stop.message
         # identify through the action from the captured bag

@@ -3,7 +3,7 @@
 import math
 
 import pytest
-from helpers.graph import Graph, Spinner
+from helpers.graph import Graph
 
 rclpy = pytest.importorskip('rclpy')
 from mrfdct_interfaces.msg import (  # noqa: E402
@@ -159,15 +159,6 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     assert 'watchdog' in g.logs()
 
 
-def call(g, client, request, timeout=10.0):
-    assert client.wait_for_service(timeout_sec=timeout)
-    spinner = Spinner(g)
-    try:
-        return client.call(request, timeout_sec=timeout)
-    finally:
-        spinner.stop()
-
-
 def test_emergency_stop_latches_until_reset(graph):
     g = graph()
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
@@ -180,12 +171,12 @@ def test_emergency_stop_latches_until_reset(graph):
     mark = ctl.last_index()
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
     assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02  # commands still say 1.0 A
-    response = call(g, reset, Trigger.Request())
+    response = g.call(reset, Trigger.Request())
     assert not response.success and 'still asserted' in response.message
     estop.publish(Bool(data=False))
     g.spin_until(lambda: False, 0.3)
     assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 1)
-    response = call(g, reset, Trigger.Request())
+    response = g.call(reset, Trigger.Request())
     assert response.success, response.message
     mark = ctl.last_index()
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
@@ -206,7 +197,7 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
                            shift_active=True))
     g.spin_until(lambda: False, 0.3)
     reset = g.node.create_client(Trigger, '/bench/driver/reset')
-    assert call(g, reset, Trigger.Request()).success
+    assert g.call(reset, Trigger.Request()).success
     mark = ctl.last_index()
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
     assert not ctl.measurements[-1].status & STATUS.STATUS_TIE_UP
@@ -223,7 +214,7 @@ def test_implausible_feedback_latches_a_sensor_fault(graph, name, value, why):
     client = g.node.create_client(SetParameters, '/bench/driver/set_parameters')
     request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
         type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-    assert call(g, client, request).results[0].successful
+    assert g.call(client, request).results[0].successful
     assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_SENSOR_FAULT, 30), why
     mark = ctl.last_index()
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
@@ -237,7 +228,7 @@ def test_invalid_parameter_is_refused_with_its_name(graph):
     request = SetParameters.Request(parameters=[Parameter(
         name='watchdog_timeout_s',
         value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
-    result = call(g, client, request).results[0]
+    result = g.call(client, request).results[0]
     assert not result.successful and 'watchdog_timeout_s' in result.reason
 
 
