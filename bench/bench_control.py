@@ -53,15 +53,7 @@ def paper_groups(models):
         if scenario.paper_rmse_nm is None:
             continue
         gear = scenario.segments[0].gear
-        t = np.arange(int(round(scenario.duration_s / 0.001))) * 0.001
-        parts = [np.empty_like(t) for _ in range(3)]
-        offset = 0.0
-        for segment in scenario.segments:
-            inside = (t >= offset) & (t < offset + segment.duration_s)
-            for part, values in zip(parts, segment.trajectory.sample(t[inside] - offset),
-                                    strict=True):
-                part[inside] = values
-            offset += segment.duration_s
+        parts = scenario.sample(np.arange(int(round(scenario.duration_s / 0.001))) * 0.001)
         start = int(round(scenario.evaluate_from_s / 0.001))
         row = {'scenario': name, 'paper_rmse_nm': scenario.paper_rmse_nm}
         for mode in ('feedforward_pid', 'pid', 'feedforward'):

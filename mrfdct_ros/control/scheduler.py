@@ -54,6 +54,23 @@ class Scenario:
         """Total length, s."""
         return float(sum(s.duration_s for s in self.segments))
 
+    def sample(self, t_s):
+        """Total reference (T, dT/dt, d2T/dt2) at times t_s from the start, vectorised.
+
+        Shift segments contribute their held demand; the split between the clutches is the
+        scheduler's (ShiftScheduler.reference).
+        """
+        t = np.asarray(t_s, dtype=float)
+        parts = [np.full_like(t, np.nan) for _ in range(3)]
+        offset = 0.0
+        for segment in self.segments:
+            inside = (t >= offset) & (t < offset + segment.duration_s)
+            for part, values in zip(parts, segment.trajectory.sample(t[inside] - offset),
+                                    strict=True):
+                part[inside] = values
+            offset += segment.duration_s
+        return tuple(parts)
+
 
 def _number(entry: dict, key: str, where: str, default=None) -> float:
     value = entry.get(key, default)

@@ -156,8 +156,10 @@ class DriverNode(Node):
                 c['current_gain'] * i2 + c['current_offset_a'],
                 c['torque_gain'] * torque + c['torque_offset_nm'])
 
-    def _publish_measurement(self, stamp, index, i1, i2, torque, speed_in, speed_out) -> None:
-        self.counts['measurements'] += 1
+    def _publish_measurement(self, stamp, index, i1, i2, torque, speed_in, speed_out,
+                             repeat: bool = False) -> None:
+        if not repeat:
+            self.counts['measurements'] += 1
         i1, i2, torque = self._calibrated(i1, i2, torque)
         was_faulted = set(self.supervisor.latched)
         self.supervisor.measurement(seconds_from_stamp(stamp) if self.backend == 'sim'
@@ -178,11 +180,10 @@ class DriverNode(Node):
             # The lockstep plant offering a step again (nobody answered it yet): pass it on
             # so that a controller that joined late sees it too.
             self.counts['duplicates'] += 1
-            self.counts['measurements'] -= 1
             self._publish_measurement(msg.header.stamp, msg.sample_index,
                                       msg.clutch1_current_a, msg.clutch2_current_a,
                                       msg.output_torque_nm, msg.input_speed_rad_s,
-                                      msg.output_speed_rad_s)
+                                      msg.output_speed_rad_s, repeat=True)
             if self.supervisor.safe_state and self.supervisor.armed:
                 self._drive(self._now_s(), msg.sample_index)
             return

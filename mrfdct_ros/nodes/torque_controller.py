@@ -221,7 +221,10 @@ class TorqueControllerNode(Node):
 
     def _reference_for(self, msg: BenchMeasurement) -> TorqueReference | None:
         ref = self.references.get(msg.sample_index)
-        if ref is None:
+        if ref is None and self.latest_reference is not None and \
+                self.latest_reference.sample_index <= msg.sample_index:
+            ref = self.latest_reference  # the usual miss: no newer reference has come yet
+        elif ref is None:
             earlier = [k for k in self.references if k <= msg.sample_index]
             ref = self.references[max(earlier)] if earlier else None
         if ref is None:

@@ -6,15 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.bag_messages import measurement
 
-from mrfdct_ros.bags import make_typestore
 from mrfdct_ros.bags.writer import BagWriter
 from mrfdct_ros.ident import LinearModel
 from mrfdct_ros.ident.excitation import excitation_current
 from mrfdct_ros.plant import BenchPlant
 
 CLI = Path(sys.prefix) / 'bin' / 'mrfdct-identify'
-T = make_typestore().types
 
 
 def bench_bag(path, current, seed):
@@ -22,13 +21,8 @@ def bench_bag(path, current, seed):
     with BagWriter(path) as bag:
         for k in range(len(current)):
             ns = 10**9 + k * 10**6
-            stamp = T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
-            msg = T['mrfdct_interfaces/msg/BenchMeasurement'](
-                header=T['std_msgs/msg/Header'](stamp=stamp, frame_id='bench'),
-                sample_index=k, clutch1_current_a=trace.measured_current_a[k, 0],
-                clutch2_current_a=trace.measured_current_a[k, 1],
-                output_torque_nm=trace.measured_torque_nm[k], input_speed_rad_s=150.0,
-                output_speed_rad_s=0.0, status=0)
+            msg = measurement(k, ns * 1e-9, trace.measured_current_a[k, 0],
+                              trace.measured_torque_nm[k], trace.measured_current_a[k, 1])
             bag.write('/bench/measurement', 'mrfdct_interfaces/msg/BenchMeasurement', ns, msg)
 
 

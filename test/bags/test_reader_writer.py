@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from helpers.bag_messages import T, header, measurement
 
 from mrfdct_ros.bags import make_typestore
 from mrfdct_ros.bags.reader import BagError, FieldPath, read_series, segments_from_bags
@@ -11,22 +12,6 @@ from mrfdct_ros.plant import BenchPlant
 
 DT = 0.001
 TS = make_typestore()
-T = TS.types
-
-
-def stamp(t):
-    ns = int(round(t * 1e9))
-    return T['builtin_interfaces/msg/Time'](sec=ns // 10**9, nanosec=ns % 10**9)
-
-
-def header(t):
-    return T['std_msgs/msg/Header'](stamp=stamp(t), frame_id='bench')
-
-
-def measurement(k, t, i1, torque):
-    return T['mrfdct_interfaces/msg/BenchMeasurement'](
-        header=header(t), sample_index=k, clutch1_current_a=i1, clutch2_current_a=0.0,
-        output_torque_nm=torque, input_speed_rad_s=150.0, output_speed_rad_s=0.0, status=0)
 
 
 def write_plant_bag(path, n=20_000, gap_at=None):

@@ -148,3 +148,14 @@ def test_shipped_scenarios_and_the_sine_reading(tmp_path):
         load_scenarios(tmp_path / 's.yaml')
     with pytest.raises(ScenarioError, match='starts in gear 2; gear 1 is engaged'):
         ShiftScheduler(gear=1).start_scenario(scenarios['gear2_group_a'], 0.0)
+
+
+def test_scenario_sample_matches_the_scheduler_reference():
+    scenario = load_scenarios('config/scenarios.yaml')['gear1_group_c']
+    t = np.arange(0, scenario.duration_s, 0.01)
+    total = scenario.sample(t)
+    scheduler = ShiftScheduler(gear=1)
+    scheduler.start_scenario(scenario, 0.0)
+    for k, time_s in enumerate(t):
+        reference, _ = scheduler.reference(time_s)
+        assert reference.torque == pytest.approx((total[0][k], total[1][k], total[2][k]))
