@@ -137,13 +137,16 @@ def final_truth(ctl, key):
 
 @pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
 def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
-    g = graph(plant_params={'clock_mode': clock_mode})
+    # This test's scripted controller shares its process with the recorders, so under load
+    # it can lag; generous timeouts keep the takeover from starting before the commands stop.
+    g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 2.0},
+              driver_params={'lockstep_command_timeout_s': 1.0, 'watchdog_timeout_s': 0.2})
     ctl = ScriptedController(g, lambda k: (1.5, 0.0), stop_after=300)
     assert g.spin_until(lambda: ctl.answered == 300 and ctl.truth, 60), g.logs()
     stopped = ctl.last_answered
     # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
     # of wall time the driver answers the waiting step itself; realtime: after
-    # watchdog_timeout_s (50 ms) of samples.
+    # watchdog_timeout_s (here 200 ms) of samples.
     assert g.spin_until(lambda: ctl.last_index() >= stopped + 400, 60), g.logs()
     assert max(t.clutch1_coil_current_a for t in ctl.truth) > 1.3
     after = [m.sample_index for m in ctl.measurements
@@ -154,7 +157,7 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
         assert not any(m.status & STATUS.STATUS_WATCHDOG for m in ctl.measurements
                        if m.sample_index <= stopped)
     else:
-        assert after[0] >= stopped + 40  # 50 samples, less what was in flight
+        assert after[0] >= stopped + 150  # 200 samples, less what was in flight
     assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 10)
     assert 'watchdog' in g.logs()
 
