@@ -77,6 +77,8 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
             spec.dt_s)
         k0 = int(round(segment.t0_s / spec.dt_s))
         steps = range(k0, k0 + len(segment))
+        # the bag may end a little after what this process has taken so far
+        assert g.spin_until(lambda: all(k in measured for k in steps), 30)
         direct = Segment('direct', spec.dt_s, {
             'output_torque_nm': [measured[k].output_torque_nm for k in steps],
             'clutch1_current_a': [measured[k].clutch1_current_a for k in steps]})
