@@ -4,7 +4,10 @@ Subscribes coil_drive (ClutchCurrents); publishes raw_measurement (BenchMeasurem
 (PlantTruth) and, in lockstep mode, /clock. Services ~/reset and ~/reload (std_srvs/Trigger).
 
 Clock modes:
-* realtime: a wall-clock timer steps the plant every sample time with the latest command.
+* realtime: the sample clock follows the wall clock. A timer advances the plant by as many
+  steps as have fallen due with the latest command and publishes each of them, stamped
+  origin + k * dt; if it falls more than max_catch_up_steps behind it advances the physics
+  over the gap without publishing it and counts the skipped samples.
 * lockstep: step k is published, then the plant waits for the coil_drive command with
   sample_index k and advances; if none comes within lockstep_timeout_s (wall time) it holds
   the previous command and counts a miss. Until the first command arrives it does not
@@ -17,6 +20,7 @@ import time
 from dataclasses import fields
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, PlantTruth
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -41,6 +45,7 @@ def _parameter_specs() -> dict[str, tuple]:
         'lockstep_timeout_s': (0.05, "wall time to wait for a step's command, s"),
         'seed': (0, 'seed of every random draw (sensor noise)'),
         'publish_truth': (True, 'publish the ground-truth topic every step', True),
+        'max_catch_up_steps': (50, 'realtime: most samples published in one timer tick'),
     }
     for f in fields(PlantParams):
         default = f.default
@@ -58,6 +63,8 @@ def _validate(values: dict) -> str | None:
         return f"clock_mode: {values['clock_mode']!r} is not 'lockstep' or 'realtime'"
     if not values['lockstep_timeout_s'] > 0:
         return f"lockstep_timeout_s: must be positive, got {values['lockstep_timeout_s']}"
+    if values['max_catch_up_steps'] < 1:
+        return f"max_catch_up_steps: must be at least 1, got {values['max_catch_up_steps']}"
     try:
         _physics_from(values)
     except ParameterError as exc:
@@ -102,7 +109,11 @@ class PlantNode(Node):
         self.started = False
         self.misses = 0
         self.stale = 0
+        self.skipped = 0
+        self.max_catch_up = int(values['max_catch_up_steps'])
         self._last_publish_wall = time.monotonic()
+        self._origin_wall = None  # realtime: monotonic time of step 0
+        self._origin_stamp_ns = 0  # realtime: ROS time of step 0
 
     # --- stepping ------------------------------------------------------------------------
 
@@ -112,8 +123,11 @@ class PlantNode(Node):
     def _publish(self) -> None:
         currents, torque, truth = self.plant.sample()
         k = self.plant.step_index
-        stamp = stamp_from_seconds(self._sim_time_s()) if self.lockstep else \
-            self.get_clock().now().to_msg()
+        if self.lockstep:
+            stamp = stamp_from_seconds(self._sim_time_s())
+        else:  # integer nanoseconds: a float of epoch seconds would blur the 1 ms steps
+            ns = self._origin_stamp_ns + k * round(self.plant.params.sample_time_s * 1e9)
+            stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=stamp))
         measurement = BenchMeasurement(
@@ -164,7 +178,29 @@ class PlantNode(Node):
         self._advance(self.held_command)
 
     def _on_realtime_tick(self) -> None:
-        self._advance(self.held_command)
+        now = time.monotonic()
+        if self._origin_wall is None:
+            self._origin_wall = now
+            self._origin_stamp_ns = self.get_clock().now().nanoseconds
+            self._publish()
+            return
+        # A 1 kHz timer in Python overruns; stepping by elapsed time keeps the sample clock
+        # (and so every time constant and timeout downstream) true to the wall clock.
+        due = int((now - self._origin_wall) / self.plant.params.sample_time_s) - \
+            self.plant.step_index
+        if due > self.max_catch_up:
+            gap = due - self.max_catch_up
+            self.plant.advance(self.held_command)  # finishes the published step
+            if gap > 1:
+                self.plant.simulate(np.broadcast_to(self.held_command, (gap - 1, 2)))
+            self.skipped += gap
+            if self.skipped == gap or self.skipped // 1000 > (self.skipped - gap) // 1000:
+                self.get_logger().warn(
+                    f'realtime: {self.skipped} samples advanced but not published so far '
+                    f'(fell {due} samples behind the wall clock)')
+            due = self.max_catch_up
+        for _ in range(due):
+            self._advance(self.held_command)
 
     # --- services ------------------------------------------------------------------------
 

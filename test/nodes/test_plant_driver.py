@@ -1,6 +1,9 @@
 """Plant and driver as separate processes over DDS (localhost), started as `ros2 run` would."""
 
 import math
+import time
+
+import numpy as np
 
 import pytest
 from helpers.graph import Graph
@@ -133,6 +136,23 @@ def test_lockstep_runs_with_the_same_seed_are_identical(ros_env, tmp_path):
 
 def final_truth(ctl, key):
     return getattr(ctl.truth[-1], key)
+
+
+def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
+    g = graph(plant_params={'clock_mode': 'realtime', 'publish_truth': False})
+    seen = []
+    g.node.create_subscription(BenchMeasurement, '/bench/raw_measurement',
+                               lambda m: seen.append((time.monotonic(), m)), 100)
+    assert g.spin_until(lambda: len(seen) > 10, 60), g.logs()
+    assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 2.0, 30), g.logs()
+    (wall0, first), (wall1, last) = seen[10], seen[-1]
+    # Python timers overrun a 1 kHz period; the plant steps by elapsed time instead
+    assert last.sample_index - first.sample_index == \
+        pytest.approx(1000 * (wall1 - wall0), rel=0.15), g.logs()
+    stamps_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                          for _, m in seen[10:]])
+    index = np.array([m.sample_index for _, m in seen[10:]])
+    np.testing.assert_array_equal(np.diff(stamps_ns), np.diff(index) * 1_000_000)
 
 
 @pytest.mark.parametrize('clock_mode', ['lockstep', 'realtime'])
