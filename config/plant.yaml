@@ -5,6 +5,7 @@
     clock_mode: lockstep            # lockstep (publishes /clock, waits for each command) or realtime
     lockstep_timeout_s: 0.5         # wall time to wait for a step's command before holding the last
                                     # (a backstop: the driver answers for a silent controller sooner)
+    max_catch_up_steps: 50          # realtime: most samples published per timer tick (the rest skipped)
     seed: 0                         # every random draw (sensor noise) comes from this seed
     physics:
       sample_time_s: 0.001
