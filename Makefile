@@ -23,7 +23,7 @@ INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/a
 PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py setup.cfg package.xml \
 	$(wildcard config/*.yaml launch/*.py resource/*) $(INTERFACE_SOURCES)
 
-.PHONY: setup test lint bench clean
+.PHONY: setup test lint bench demo bags clean
 
 setup: $(STAMPS)/package
 
@@ -54,12 +54,22 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
 	colcon --log-base $(COLCON_WORK)/log build --merge-install \
 		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
 		--base-paths . msg_defs --packages-select mrfdct_ros
-	# `ros2 run mrfdct_ros mrfdct-identify` on a ROS install; on PATH in the venv too
+	# `ros2 run mrfdct_ros mrfdct-identify` (and mrfdct-demo) on a ROS install; on PATH in the venv too
 	ln -sf ../lib/mrfdct_ros/mrfdct-identify $(VENV)/bin/mrfdct-identify
+	ln -sf ../lib/mrfdct_ros/mrfdct-demo $(VENV)/bin/mrfdct-demo
 	touch $@
 
 test: setup
 	$(PY) -m pytest test
+
+# The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
+# DEMO_ARGS=--realtime for the wall-clock plant.
+demo: setup
+	$(VENV)/bin/mrfdct-demo $(DEMO_ARGS)
+
+# Regenerate the sample bags in bags/ through the real nodes (bags/README.md).
+bags: setup
+	$(VENV)/bin/mrfdct-demo --sample-bags bags --out out/sample-bags
 
 lint: setup
 	$(VENV)/bin/ruff check .

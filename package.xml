@@ -14,6 +14,7 @@
   <depend>diagnostic_msgs</depend>
   <depend>builtin_interfaces</depend>
   <depend>rosgraph_msgs</depend>
+  <depend>rcl_interfaces</depend>
 
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -21,6 +22,10 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>domain_coordinator</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_index_python</test_depend>

@@ -13,7 +13,9 @@ CONSOLE_SCRIPTS = [
     'torque_controller = mrfdct_ros.nodes.torque_controller:main',
     'shift_scheduler = mrfdct_ros.nodes.shift_scheduler:main',
     'dmdc_identifier = mrfdct_ros.nodes.dmdc_identifier:main',
+    'excitation = mrfdct_ros.nodes.excitation:main',
     'mrfdct-identify = mrfdct_ros.cli.identify:main',
+    'mrfdct-demo = mrfdct_ros.demo.cli:main',
 ]
 
 setup(

@@ -68,3 +68,48 @@ gear2_inverse_best:
   structure: lifted
   bias: true
   state_delays: 2
+
+# The paper's inverse structure (state I; inputs T, dT/dt, d2T/dt2; no bias).
+gear1_inverse_paper:
+  gear: 1
+  direction: inverse
+  states: [clutch1_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: dmdc
+  bias: false
+
+gear2_inverse_paper:
+  gear: 2
+  direction: inverse
+  states: [clutch2_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: dmdc
+  bias: false
+
+# Local inverse models per torque group (the paper's case 3): one model per band of the
+# demanded torque, the band edges halfway between the upshift series' levels 30/45/60/75.
+gear1_inverse_local:
+  gear: 1
+  direction: inverse
+  states: [clutch1_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: local_bank
+  bias: true
+  local_bank: {schedule_channel: output_torque_nm, edges: [37.5, 52.5, 67.5], split_direction: false}
+
+gear2_inverse_local:
+  gear: 2
+  direction: inverse
+  states: [clutch2_current_a]
+  state_units: [A]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  structure: local_bank
+  bias: true
+  local_bank: {schedule_channel: output_torque_nm, edges: [37.5, 52.5, 67.5], split_direction: false}

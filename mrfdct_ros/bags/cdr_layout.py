@@ -8,11 +8,12 @@ finding where each field starts, both need the layout this module computes.
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
 
 import numpy as np
 from rosbags.typesys.store import Typestore
 
-__all__ = ['PRIMITIVE_SIZES', 'message_end', 'padding_mask']
+__all__ = ['PRIMITIVE_SIZES', 'Layout', 'field_layout', 'message_end', 'padding_mask']
 
 CDR_HEADER_SIZE = 4
 
@@ -26,11 +27,15 @@ _BASE, _NAME, _ARRAY, _SEQUENCE = 1, 2, 3, 4
 
 
 class _Walker:
-    def __init__(self, raw: bytes, typestore: Typestore):
+    def __init__(self, raw: bytes, typestore: Typestore, record: bool = False):
         self.raw = memoryview(raw)
         self.typestore = typestore
         self.pos = CDR_HEADER_SIZE
         self.padding = np.zeros(len(raw), dtype=bool)
+        self.record = record
+        self.prefix = ''
+        self.fields: dict[str, tuple[int, str]] = {}  # 'a.b[2]' -> (offset, primitive)
+        self.counts: list[int] = []                   # offsets of string/sequence lengths
 
     def align(self, size: int) -> None:
         aligned = CDR_HEADER_SIZE + -(-(self.pos - CDR_HEADER_SIZE) // size) * size
@@ -40,6 +45,7 @@ class _Walker:
     def count(self) -> int:
         self.align(4)
         (value,) = struct.unpack_from('<I', self.raw, self.pos)
+        self.counts.append(self.pos)
         self.pos += 4
         return value
 
@@ -54,6 +60,8 @@ class _Walker:
             else:
                 size = PRIMITIVE_SIZES[name]
                 self.align(size)
+                if self.record:
+                    self.fields[self.prefix] = (self.pos, name)
                 self.pos += size
         elif kind == _NAME:
             self.message(detail)
@@ -64,10 +72,17 @@ class _Walker:
                 size = PRIMITIVE_SIZES[element[1][0]]
                 if n:
                     self.align(size)
+                if self.record:
+                    for i in range(n):
+                        self.fields[f'{self.prefix}[{i}]'] = (self.pos + i * size,
+                                                              element[1][0])
                 self.pos += n * size
             else:
-                for _ in range(n):
+                prefix = self.prefix
+                for i in range(n):
+                    self.prefix = f'{prefix}[{i}]'
                     self.node(element)
+                self.prefix = prefix
         else:
             raise ValueError(f'unknown node type {kind!r}')
 
@@ -75,12 +90,15 @@ class _Walker:
         fields = self.typestore.fielddefs[typename][1]
         if not fields:
             self.pos += 1  # rosidl gives an empty message one uint8 member
-        for _, desc in fields:
+        prefix = self.prefix
+        for name, desc in fields:
+            self.prefix = f'{prefix}.{name}' if prefix else name
             self.node(desc)
+        self.prefix = prefix
 
 
-def _walk(raw: bytes, typename: str, typestore: Typestore) -> _Walker:
-    walker = _Walker(raw, typestore)
+def _walk(raw: bytes, typename: str, typestore: Typestore, record: bool = False) -> _Walker:
+    walker = _Walker(raw, typestore, record)
     try:
         walker.message(typename)
     except struct.error as exc:
@@ -109,3 +127,22 @@ def padding_mask(raw: bytes, typename: str, typestore: Typestore) -> np.ndarray:
     walker = _walk(raw, typename, typestore)
     walker.padding[walker.pos:] = True
     return walker.padding
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each primitive field of one encoded message lies.
+
+    Another message of the same type and size has the same layout if the string and sequence
+    lengths at `counts` are the same: that is what makes vectorised decoding safe.
+    """
+
+    fields: dict[str, tuple[int, str]]  # 'header.stamp.sec' -> (byte offset, primitive)
+    counts: tuple[int, ...]             # byte offsets of the uint32 lengths read
+    size: int                           # bytes of the encoding walked
+
+
+def field_layout(raw: bytes, typename: str, typestore: Typestore) -> Layout:
+    """The Layout of one little-endian CDR message of typename."""
+    walker = _walk(raw, typename, typestore, record=True)
+    return Layout(walker.fields, tuple(walker.counts), walker.pos)

@@ -10,12 +10,14 @@ mrfdct_interfaces from msg_defs are used.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from mrfdct_ros.bags.fast import decode_fields, dotted
 from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.ident.signals import Segment
 
@@ -84,9 +86,19 @@ def _open(paths: list[Path]) -> AnyReader:
     return reader
 
 
-def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header'
+CHUNK_MESSAGES = 65536  # raw messages buffered per topic before they are decoded
+
+
+def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header',
+                fast: bool = True, progress: Callable[[int, int], None] | None = None
                 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{channel: (t_s, values)} for each channel's field path, in bag order."""
+    """{channel: (t_s, values)} for each channel's field path, in bag order.
+
+    Messages are decoded a chunk at a time, vectorised where the layout allows (fast=False
+    forces rosbags' per-message decoding; the numbers are the same), so memory grows with
+    the values kept, 8 bytes each, not with message objects. progress(read, total) is called
+    after every chunk.
+    """
     if time_source not in ('header', 'log'):
         raise BagError(f"time_source: {time_source!r} is not 'header' or 'log'")
     path = Path(bag)
@@ -99,37 +111,102 @@ def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'hea
                 raise BagError(f'{path}: no topic {field.topic} (channel {channel}); topics: '
                                f'{sorted(topics)}')
         wanted = {f.topic for f in parsed.values()}
-        samples: dict[str, tuple[list, list]] = {c: ([], []) for c in parsed}
         connections = [topics[t] for t in wanted]
+        total = sum(c.msgcount for c in connections)
+        decoder = _TopicDecoder(path, reader, parsed, time_source, fast)
+        read = 0
         try:
             for connection, timestamp, raw in reader.messages(connections=connections):
-                message = reader.deserialize(raw, connection.msgtype)
-                where = f'{path}: {connection.topic} ({connection.msgtype})'
-                for channel, field in parsed.items():
-                    if field.topic != connection.topic:
-                        continue
-                    if time_source == 'header':
-                        header = getattr(message, 'header', None)
-                        if header is None:
-                            raise BagError(f'{where}: no header stamp; use time_source: log')
-                        t = header.stamp.sec + header.stamp.nanosec * 1e-9
-                    else:
-                        t = timestamp * 1e-9
-                    samples[channel][0].append(t)
-                    samples[channel][1].append(field.extract(message, where))
+                if decoder.add(connection, timestamp, raw):
+                    decoder.flush(connection)
+                read += 1
+                if progress is not None and read % CHUNK_MESSAGES == 0:
+                    progress(read, total)
+            for connection in connections:
+                decoder.flush(connection)
         except BagError:
             raise
         except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
             raise BagError(f'{path}: cannot read messages ({exc})') from None
+        if progress is not None:
+            progress(read, total)
     finally:
         reader.close()
     series = {}
-    for channel, (times, values) in samples.items():
+    for channel, (times, values) in decoder.out.items():
         if not times:
             raise BagError(f'{path}: {parsed[channel].topic} has no messages '
                            f'(channel {channel})')
-        series[channel] = (np.asarray(times), np.asarray(values))
+        series[channel] = (np.concatenate(times), np.concatenate(values))
     return series
+
+
+class _TopicDecoder:
+    """Buffers raw messages per topic and decodes them a chunk at a time."""
+
+    def __init__(self, path, reader, parsed, time_source, fast):
+        self.path, self.reader, self.time_source, self.fast = path, reader, time_source, fast
+        self.by_topic: dict[str, list[tuple[str, FieldPath]]] = {}
+        for channel, field in parsed.items():
+            self.by_topic.setdefault(field.topic, []).append((channel, field))
+        self.buffers = {topic: ([], []) for topic in self.by_topic}
+        self.out = {channel: ([], []) for channel in parsed}
+        self.checked: set[str] = set()
+
+    def add(self, connection, timestamp: int, raw) -> bool:
+        """Buffer one message; True when the topic's buffer is full."""
+        raws, stamps = self.buffers[connection.topic]
+        raws.append(raw)
+        stamps.append(timestamp)
+        return len(raws) >= CHUNK_MESSAGES
+
+    def flush(self, connection) -> None:
+        """Decode and keep the buffered messages of connection's topic."""
+        raws, stamps = self.buffers[connection.topic]
+        if not raws:
+            return
+        channels = self.by_topic[connection.topic]
+        where = f'{self.path}: {connection.topic} ({connection.msgtype})'
+        header = self.time_source == 'header'
+        if connection.topic not in self.checked:
+            # The first message goes through the object path: every error names the field.
+            message = self.reader.deserialize(raws[0], connection.msgtype)
+            for _, field in channels:
+                field.extract(message, where)
+            if header and getattr(message, 'header', None) is None:
+                raise BagError(f'{where}: no header stamp; use time_source: log')
+            self.checked.add(connection.topic)
+        paths = {channel: dotted(field.steps) for channel, field in channels}
+        if header:
+            paths.update({' sec': 'header.stamp.sec', ' nanosec': 'header.stamp.nanosec'})
+        decoded = decode_fields(raws, connection.msgtype, self.reader.typestore, paths) \
+            if self.fast else None
+        if decoded is None:
+            decoded = self._objects(raws, connection, channels, where, header)
+        t = decoded[' sec'] + decoded[' nanosec'] * 1e-9 if header else \
+            np.asarray(stamps, dtype=np.int64) * 1e-9
+        for channel, _ in channels:
+            self.out[channel][0].append(t)
+            self.out[channel][1].append(decoded[channel])
+        raws.clear()
+        stamps.clear()
+
+    def _objects(self, raws, connection, channels, where, header) -> dict[str, np.ndarray]:
+        columns = {channel: [] for channel, _ in channels}
+        sec, nanosec = [], []
+        for raw in raws:
+            message = self.reader.deserialize(raw, connection.msgtype)
+            for channel, field in channels:
+                columns[channel].append(field.extract(message, where))
+            if header:
+                stamp = message.header.stamp
+                sec.append(stamp.sec)
+                nanosec.append(stamp.nanosec)
+        decoded = {channel: np.asarray(values, dtype=np.float64)
+                   for channel, values in columns.items()}
+        decoded[' sec'] = np.asarray(sec, dtype=np.float64)
+        decoded[' nanosec'] = np.asarray(nanosec, dtype=np.float64)
+        return decoded
 
 
 def _intervals(t: np.ndarray, limit: float) -> list[tuple[float, float]]:
@@ -140,18 +217,19 @@ def _intervals(t: np.ndarray, limit: float) -> list[tuple[float, float]]:
 
 
 def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: str = 'header',
-                       max_gap_factor: float = 3.0, min_duration_s: float = 0.0
+                       max_gap_factor: float = 3.0, min_duration_s: float = 0.0,
+                       fast: bool = True, progress: Callable[[int, int], None] | None = None
                        ) -> list[Segment]:
     """Uniformly sampled segments where every channel has data, split at any channel's gap.
 
     Channels from different topics are interpolated onto one grid of step dt_s inside the
     intervals they all cover; nothing is interpolated across a gap longer than
     max_gap_factor * dt_s. Timestamps of a channel must not go backwards; repeated stamps
-    (a sample offered again) keep their first message.
+    (a sample offered again) keep their first message. fast and progress: see read_series.
     """
     segments = []
     for bag in [bags] if isinstance(bags, (str, Path)) else bags:
-        series = read_series(bag, fields, time_source)
+        series = read_series(bag, fields, time_source, fast, progress)
         covered = None
         for channel, (t, v) in series.items():
             bad = np.flatnonzero(~np.isfinite(v))

@@ -125,7 +125,10 @@ class TorqueControlCore:
             filt = self.feedforward[j]
             if filt is not None:
                 value = filt.step(*share)  # always stepped: its state stays consistent
-                ff[j - 1] = value if mode != 'pid' else 0.0
+                # A clutch with no share is released: the inverse model's steady state at
+                # zero torque need not be zero current, and any current there drags.
+                carrying = share[0] > 0.0 or share[1] != 0.0
+                ff[j - 1] = value if mode != 'pid' and carrying else 0.0
         active = 1 if shares[0][0] >= shares[1][0] else 2
         if active != self.active_clutch:  # the on-coming clutch takes over the PID, bumpless
             self.active_clutch = active

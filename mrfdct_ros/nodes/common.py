@@ -8,6 +8,7 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -79,7 +80,12 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        # The events executor dispatches callbacks in C++: about 3x the lockstep rate of the
+        # default executor. Its spin() busy-waits in this rclpy (7.1.6); spin_once does not.
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:  # invalid parameters at start: one clear line, no traceback

@@ -2,7 +2,9 @@
 
 Subscribes measurement (BenchMeasurement); publishes torque_reference (TorqueReference for
 step k + 1 on measurement k, with analytic derivatives and per-clutch shares) and gear_state
-(GearState, transient-local; shift_active tells the driver an overlap is legitimate). Serves
+(GearState, transient-local; shift_active tells the driver an overlap is legitimate) and
+shift_results (Shift.Result, reliable: the figures of every finished shift, from a goal or a
+scenario). Serves
 the Shift action (shift), start_scenario (StartScenario) and stop_scenario (Trigger). The
 logic is mrfdct_ros.control.scheduler.ShiftScheduler.
 """
@@ -103,6 +105,7 @@ class ShiftSchedulerNode(Node):
         self.reference_pub = self.create_publisher(TorqueReference, 'torque_reference',
                                                    STREAM_QOS)
         self.gear_pub = self.create_publisher(GearState, 'gear_state', LATCHED_QOS)
+        self.shift_results_pub = self.create_publisher(Shift.Result, 'shift_results', 50)
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
                                  STREAM_QOS)
         self.create_service(StartScenario, 'start_scenario', self._on_start_scenario)
@@ -162,6 +165,7 @@ class ShiftSchedulerNode(Node):
         self.sent_msgs[index] = msg
         if 'shift_done' in events:
             self.get_logger().info(f"shift done: {events['shift_done']}")
+            self.shift_results_pub.publish(_shift_result(events['shift_done']))
             if self.shift_goal is not None:
                 self.shift_goal[1].set_result(events['shift_done'])
         if 'scenario_done' in events:
@@ -197,6 +201,7 @@ class ShiftSchedulerNode(Node):
                 response.accepted = True
                 response.message = f'started {scenario.name}'
                 response.duration_s = scenario.duration_s
+                response.start_sample_index = self.last_index + 1  # next_time_s is its time
             except ScenarioError as exc:
                 response.message = str(exc)
         self.get_logger().info(f'start_scenario {request.scenario}: {response.message}')
@@ -258,18 +263,26 @@ class ShiftSchedulerNode(Node):
         self.shift_goal = (goal_handle, future)
         figures = await future
         self.shift_goal = None
-        for key in ('shift_time_s', 'torque_dip_nm', 'torque_overshoot_nm',
-                    'torque_rate_rms_nm_s', 'torque_rate_peak_nm_s', 'slip_energy_j',
-                    'torque_hole_violations', 'tie_up_violations', 'final_gear'):
-            setattr(result, key, type(getattr(result, key))(figures[key]))
+        result = _shift_result(figures)
         self._publish_shift_feedback_done(goal_handle, figures)
         if figures['cancelled']:
             goal_handle.canceled()
-            result.success, result.message = False, 'cancelled: back in the original gear'
         else:
             goal_handle.succeed()
-            result.success, result.message = True, 'shift complete'
         return result
+
+
+def _shift_result(figures: dict) -> Shift.Result:
+    """Shift.Result with the figures of a finished shift (success and message by the caller)."""
+    result = Shift.Result()
+    for key in ('shift_time_s', 'torque_dip_nm', 'torque_overshoot_nm',
+                'torque_rate_rms_nm_s', 'torque_rate_peak_nm_s', 'slip_energy_j',
+                'torque_hole_violations', 'tie_up_violations', 'final_gear'):
+        setattr(result, key, type(getattr(result, key))(figures[key]))
+    result.success = not figures['cancelled']
+    result.message = 'cancelled: back in the original gear' if figures['cancelled'] else \
+        'shift complete'
+    return result
 
 
 def main(args=None):

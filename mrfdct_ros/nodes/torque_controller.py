@@ -44,7 +44,8 @@ _MODE_CODES = {'feedforward': ControllerState.MODE_FEEDFORWARD_ONLY,
 def _parameter_specs() -> dict[str, tuple]:
     specs = {
         'mode': ('feedforward_pid', f'one of {MODES}'),
-        'enabled': (True, 'false: commands are zero'),
+        'enabled': (True, 'false: publish no commands (another source, e.g. the excitation '
+                    'node, has the currents; the driver watchdog guards)'),
         'reset_on_enable': (False, 'true: PID starts from zero; false: bumpless'),
         'derivative_on': ('measurement', "'error' or 'measurement'", True),
         'i_max_a': (2.0, 'command clamp, A', True),
@@ -213,7 +214,7 @@ class TorqueControllerNode(Node):
             self._control(pending)  # no reference came: stale, so zero
         if self.last_measurement_wall is not None and \
                 now - self.last_measurement_wall > self.values['stale_measurement_s'] and \
-                np.any(self.last_commands != 0):
+                self.values['enabled'] and np.any(self.last_commands != 0):
             self.get_logger().warn('measurements stopped: commanding zero current')
             self._publish_command(self.last_index + 1, np.zeros(2), None)
 
@@ -236,7 +237,10 @@ class TorqueControllerNode(Node):
         self.last_index = msg.sample_index
         ref = self._reference_for(msg)
         t = seconds_from_stamp(msg.header.stamp)
-        if ref is None or not self.values['enabled']:
+        if not self.values['enabled']:
+            self.last_commands = np.zeros(2)  # a bumpless enable starts from rest
+            return
+        if ref is None:
             self._publish_command(msg.sample_index, np.zeros(2), None, msg, ref)
             return
         reference = Reference(

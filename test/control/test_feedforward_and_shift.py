@@ -61,6 +61,30 @@ def test_feedforward_pid_beats_either_part_alone(models, group):
     assert rmse['feedforward_pid'] < rmse['pid'] < rmse['feedforward'], rmse
 
 
+def test_the_clutch_without_a_share_is_released(models):
+    from mrfdct_ros.control import Reference
+
+    core = TorqueControlCore(ControllerConfig(mode='feedforward'), models)
+    stepped = []
+
+    class ZeroTorqueCurrent:  # an inverse model whose zero-torque steady state is 0.2 A
+        model = models[1]
+
+        def step(self, *share):
+            stepped.append(share)
+            return 0.2
+
+    core.feedforward[1] = ZeroTorqueCurrent()
+    for k in range(300):  # gear 2 engaged: clutch 1 carries nothing
+        step = core.step(k * DT, Reference(2, (30.0, 0.0, 0.0)), 30.0)
+        assert step.commands[0] == 0.0 and step.feedforward[0] == 0.0
+    assert len(stepped) == 300  # still stepped, so its state is ready for a shift
+    assert step.commands[1] > 0.1  # the engaged clutch's feedforward
+    during_shift = core.step(0.3, Reference(2, (30.0, 0.0, 0.0), (10.0, -50.0, 0.0),
+                                            (20.0, 50.0, 0.0)), 30.0)
+    assert during_shift.commands[0] == pytest.approx(0.2)  # a share again: feedforward
+
+
 @pytest.mark.parametrize('name', ['linear', 'cosine', 's_curve'])
 def test_profiles_run_from_0_to_1_with_consistent_derivatives(name):
     s = np.linspace(0, 1, 2001)

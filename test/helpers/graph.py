@@ -5,7 +5,7 @@ import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 
 from helpers import processes
 
@@ -13,14 +13,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def node_command(executable, namespace='/bench', params_files=(), params=None):
-    """Command line of lib/mrfdct_ros/<executable> --ros-args ..."""
-    command = [processes.venv_executable('mrfdct_ros', executable), '--ros-args',
-               '-r', f'__ns:={namespace}']
-    for path in params_files:
-        command += ['--params-file', str(REPO / 'config' / path)]
-    for name, value in (params or {}).items():
-        command += ['-p', f'{name}:={value}']
-    return command
+    """Command line of lib/mrfdct_ros/<executable>, with config files from the source tree."""
+    return processes.node_command(executable, namespace,
+                                  [REPO / 'config' / p for p in params_files], params)
 
 
 class Graph:
@@ -44,7 +39,7 @@ class Graph:
         rclpy.init(context=self.context, domain_id=self.domain_id)
         Graph.count += 1
         self.node = rclpy.create_node('test_client', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)  # as the nodes: keeps up with them
         self.executor.add_node(self.node)
 
     def start(self, name, executable, **kwargs):

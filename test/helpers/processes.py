@@ -1,43 +1,5 @@
-"""Start ROS processes for tests the way `ros2 run` does, and stop them cleanly."""
+"""The package's process helpers (start as `ros2 run` does, stop with SIGINT), for tests."""
 
-import os
-import signal
-import subprocess
-import sys
-from pathlib import Path
+from mrfdct_ros.demo.processes import log_text, node_command, start, stop, venv_executable
 
-
-def venv_executable(package, name):
-    """Path of lib/<package>/<name> in the install prefix (what `ros2 run` executes)."""
-    return Path(sys.prefix) / 'lib' / package / name
-
-
-def start(command, env, log_path):
-    """Start a process in its own session with output to log_path."""
-    log = open(log_path, 'wb')  # noqa: SIM115  (closed in stop())
-    proc = subprocess.Popen(
-        [str(c) for c in command], env=env, stdout=log, stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL, start_new_session=True)
-    proc.log = log
-    proc.log_path = log_path
-    return proc
-
-
-def stop(proc, timeout=10.0):
-    """SIGINT (as Ctrl-C would), then SIGKILL; return the exit code."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    proc.log.close()
-    return proc.returncode
-
-
-def log_text(proc):
-    """Everything the process printed so far."""
-    if not proc.log.closed:
-        proc.log.flush()
-    return Path(proc.log_path).read_text(errors='replace')
+__all__ = ['log_text', 'node_command', 'start', 'stop', 'venv_executable']

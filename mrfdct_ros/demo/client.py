@@ -1,0 +1,214 @@
+"""The demo's own node on the bench graph: records the topics, calls services and actions.
+
+Everything runs on one single-threaded executor spun by spin_until(), so no callback races
+the caller.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import rclpy
+import yaml
+from mrfdct_interfaces.action import Identify, Shift
+from mrfdct_interfaces.msg import BenchMeasurement, GearState, TorqueReference
+from mrfdct_interfaces.srv import StartCapture, StartScenario, StopCapture
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.action import ActionClient
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile
+
+from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS
+
+# The recorder keeps every sample: a deep history rides out a moment of lag in this process.
+RECORD_QOS = QoSProfile(history=STREAM_QOS.history, depth=20000,
+                        reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
+
+__all__ = ['BenchClient', 'DemoError']
+
+_PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
+                    int: ('integer_value', ParameterType.PARAMETER_INTEGER),
+                    float: ('double_value', ParameterType.PARAMETER_DOUBLE),
+                    str: ('string_value', ParameterType.PARAMETER_STRING)}
+
+
+class DemoError(RuntimeError):
+    """A step of the demo failed (the text says which and why)."""
+
+
+class BenchClient:
+    """Records measurement, torque_reference, gear_state and shift_results; drives the nodes."""
+
+    def __init__(self, context, namespace: str = '/bench'):
+        """Create the node in context; namespace is the bench's."""
+        self.ns = namespace.rstrip('/')
+        self.node = rclpy.create_node('demo_client', context=context)
+        self.executor = EventsExecutor(context=context)
+        self.executor.add_node(self.node)
+        # sample_index -> (clutch1 A, clutch2 A, torque N*m, status)
+        self.measurements: dict[int, tuple] = {}
+        self.references: dict[int, tuple] = {}   # sample_index -> (torque N*m, gear)
+        self.shift_results: list = []
+        self.gear: GearState | None = None
+        self.last_index = -1
+        node = self.node
+        node.create_subscription(BenchMeasurement, f'{self.ns}/measurement', self._on_measurement,
+                                 RECORD_QOS)
+        node.create_subscription(TorqueReference, f'{self.ns}/torque_reference',
+                                 self._on_reference, RECORD_QOS)
+        node.create_subscription(GearState, f'{self.ns}/gear_state', self._on_gear, LATCHED_QOS)
+        node.create_subscription(Shift.Result, f'{self.ns}/shift_results',
+                                 self.shift_results.append, 50)
+        self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
+        self.shift_client = ActionClient(node, Shift, f'{self.ns}/shift')
+        self._clients: dict[str, object] = {}
+        self.health = None  # called while spinning; raises DemoError if a node died
+
+    # --- recording -----------------------------------------------------------------------
+
+    def _on_measurement(self, msg: BenchMeasurement) -> None:
+        self.measurements.setdefault(msg.sample_index, (
+            msg.clutch1_current_a, msg.clutch2_current_a, msg.output_torque_nm, msg.status))
+        self.last_index = max(self.last_index, msg.sample_index)
+
+    def _on_reference(self, msg: TorqueReference) -> None:
+        self.references.setdefault(msg.sample_index, (msg.torque_nm, msg.gear))
+
+    def _on_gear(self, msg: GearState) -> None:
+        self.gear = msg
+
+    def window(self, start: int, stop: int) -> dict[str, np.ndarray]:
+        """Recorded samples start <= k < stop that have both a measurement and a reference."""
+        index = np.array([k for k in range(start, stop)
+                          if k in self.measurements and k in self.references], dtype=int)
+        measured = np.array([self.measurements[k] for k in index]).reshape(-1, 4)
+        reference = np.array([self.references[k] for k in index]).reshape(-1, 2)
+        return {'index': index, 'clutch1_current_a': measured[:, 0],
+                'clutch2_current_a': measured[:, 1], 'torque_nm': measured[:, 2],
+                'status': measured[:, 3].astype(int), 'reference_nm': reference[:, 0],
+                'gear': reference[:, 1].astype(int)}
+
+    # --- spinning ------------------------------------------------------------------------
+
+    def spin_until(self, predicate, timeout_s: float, what: str) -> None:
+        """Spin until predicate() holds; DemoError naming `what` after timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if self.health is not None:
+                self.health()
+            if time.monotonic() > deadline:
+                raise DemoError(f'timed out after {timeout_s:.0f} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        """Spin (handle callbacks) for a while."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_for_sample(self, index: int, timeout_s: float, what: str, progress=None) -> None:
+        """Spin until the measurement of sample index has arrived (progress(fraction) too)."""
+        first = self.last_index
+
+        def reached():
+            if progress is not None and index > first:
+                progress(min(max((self.last_index - first) / (index - first), 0.0), 1.0))
+            return self.last_index >= index
+        self.spin_until(reached, timeout_s, what)
+
+    def _future(self, future, timeout_s: float, what: str):
+        self.spin_until(future.done, timeout_s, what)
+        if future.exception() is not None:
+            raise DemoError(f'{what}: {future.exception()}')
+        return future.result()
+
+    def call(self, srv_type, name: str, request, timeout_s: float = 30.0):
+        """Call service name (relative names are in the bench namespace) and return the reply."""
+        name = name if name.startswith('/') else f'{self.ns}/{name}'
+        client = self._clients.get(name)
+        if client is None:
+            client = self._clients[name] = self.node.create_client(srv_type, name)
+        self.spin_until(client.service_is_ready, timeout_s, f'service {name}')
+        return self._future(client.call_async(request), timeout_s, f'service {name}')
+
+    # --- the nodes' interfaces -----------------------------------------------------------
+
+    def set_parameters(self, node_name: str, **values) -> None:
+        """Set parameters of a bench node; DemoError with the node's reason if refused."""
+        parameters = []
+        for name, value in values.items():
+            field, kind = _PARAMETER_TYPES[type(value)]
+            parameter_value = ParameterValue(type=kind)
+            setattr(parameter_value, field, value)
+            parameters.append(Parameter(name=name, value=parameter_value))
+        reply = self.call(SetParameters, f'{node_name}/set_parameters',
+                          SetParameters.Request(parameters=parameters))
+        for name, result in zip(values, reply.results, strict=True):
+            if not result.successful:
+                raise DemoError(f'{node_name}: parameter {name} refused: {result.reason}')
+
+    def wait_for_graph(self, timeout_s: float = 60.0) -> None:
+        """Until the bench advances and both action servers are up (services wait in call)."""
+        # a lockstep plant holds step 0 until a command answers it: advancing means the
+        # node that has the currents hears the measurements
+        self.spin_until(lambda: self.last_index >= 100, timeout_s, 'the bench to advance')
+        self.spin_until(self.identify_client.server_is_ready, timeout_s, 'the identify action')
+        self.spin_until(self.shift_client.server_is_ready, timeout_s, 'the shift action')
+
+    def start_capture(self, bag_path, topics) -> None:
+        """Start recording topics to an MCAP bag through the identifier."""
+        reply = self.call(StartCapture, 'start_capture',
+                          StartCapture.Request(bag_path=str(bag_path), topics=list(topics)))
+        if not reply.success:
+            raise DemoError(f'capture to {bag_path}: {reply.message}')
+
+    def stop_capture(self) -> int:
+        """Close the running capture; the number of messages written."""
+        reply = self.call(StopCapture, 'stop_capture', StopCapture.Request())
+        if not reply.success:
+            raise DemoError(f'stop capture: {reply.message}')
+        return int(reply.messages_written)
+
+    def start(self, service: str, name: str) -> tuple[int, int]:
+        """Start a scenario or program; (first sample, number of samples)."""
+        reply = self.call(StartScenario, service, StartScenario.Request(scenario=name))
+        if not reply.accepted:
+            raise DemoError(f'{service} {name}: {reply.message}')
+        return int(reply.start_sample_index), int(round(reply.duration_s / 0.001))
+
+    def run(self, service: str, name: str, timeout_s: float, progress=None) -> tuple[int, int]:
+        """Start a scenario or program and wait until its last sample is measured."""
+        start, samples = self.start(service, name)
+        self.wait_for_sample(start + samples + 20, timeout_s, f'{name} to finish', progress)
+        return start, samples
+
+    def shift(self, target_gear: int, handover_time_s: float, timeout_s: float = 120.0):
+        """Shift action to target_gear (cosine profile); its result."""
+        goal = Shift.Goal(target_gear=target_gear, handover_time_s=handover_time_s,
+                          profile=Shift.Goal.PROFILE_COSINE)
+        handle = self._future(self.shift_client.send_goal_async(goal), 30, 'the shift goal')
+        if not handle.accepted:
+            raise DemoError(f'shift to gear {target_gear} rejected (see the scheduler log)')
+        result = self._future(handle.get_result_async(), timeout_s, 'the shift').result
+        if not result.success:
+            raise DemoError(f'shift to gear {target_gear}: {result.message}')
+        return result
+
+    def identify(self, bags, spec: str, hold_out, output_directory, timeout_s: float = 600.0):
+        """Identify action: spec name, training bags, held-out bags; the action's result."""
+        goal = Identify.Goal(bag_paths=[str(b) for b in bags], output_directory=str(
+            output_directory), spec_yaml=yaml.safe_dump(
+                {'spec': spec, 'hold_out': [str(b) for b in hold_out]}))
+        handle = self._future(self.identify_client.send_goal_async(goal), 30,
+                              f'the identify goal for {spec}')
+        if not handle.accepted:
+            raise DemoError(f'identify {spec}: goal rejected (see the identifier log)')
+        return self._future(handle.get_result_async(), timeout_s, f'identifying {spec}').result
+
+    def close(self) -> None:
+        """Destroy the node and the executor."""
+        self.executor.remove_node(self.node)
+        self.node.destroy_node()
+        self.executor.shutdown()

@@ -1,0 +1,59 @@
+"""Start node processes the way `ros2 run` does (lib/<package>/<exe>), and stop them cleanly."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+__all__ = ['log_text', 'node_command', 'start', 'stop', 'venv_executable']
+
+
+def venv_executable(package, name):
+    """Path of lib/<package>/<name> in the install prefix (what `ros2 run` executes)."""
+    return Path(sys.prefix) / 'lib' / package / name
+
+
+def start(command, env, log_path):
+    """Start a process in its own session with output to log_path."""
+    log = open(log_path, 'wb')  # noqa: SIM115  (closed in stop())
+    proc = subprocess.Popen(
+        [str(c) for c in command], env=env, stdout=log, stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL, start_new_session=True)
+    proc.log = log
+    proc.log_path = log_path
+    return proc
+
+
+def stop(proc, timeout=10.0):
+    """SIGINT (as Ctrl-C would), then SIGKILL; return the exit code."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    proc.log.close()
+    return proc.returncode
+
+
+def log_text(proc):
+    """Everything the process printed so far."""
+    if not proc.log.closed:
+        proc.log.flush()
+    return Path(proc.log_path).read_text(errors='replace')
+
+
+def node_command(executable: str, namespace: str = '/bench', params_files=(),
+                 params: dict | None = None) -> list[str]:
+    """Command line of lib/mrfdct_ros/<executable> --ros-args ... (as `ros2 run` builds it)."""
+    command = [str(venv_executable('mrfdct_ros', executable)), '--ros-args',
+               '-r', f'__ns:={namespace}']
+    for path in params_files:
+        command += ['--params-file', str(path)]
+    for name, value in (params or {}).items():
+        command += ['-p', f'{name}:={value}']
+    return command

@@ -1,0 +1,123 @@
+"""`mrfdct-demo --quick` end to end: six node processes over DDS, bags, models, report."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip('rclpy')
+
+from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
+from mrfdct_ros.demo.processes import venv_executable  # noqa: E402
+
+PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
+# Floors for the quick plan's 6 s excitation runs (the full plan fits better).
+FIT_FLOOR_PERCENT = {'paper': 25.0, 'best': 70.0, 'local': 60.0}
+
+
+@pytest.fixture(scope='module')
+def demo(ros_env, tmp_path_factory):
+    out = tmp_path_factory.mktemp('demo')
+    run = subprocess.run([str(venv_executable('mrfdct_ros', 'mrfdct-demo')), '--quick',
+                          '--out', str(out)], env=ros_env, capture_output=True, text=True,
+                         timeout=900)
+    assert run.returncode == 0, f'{run.stdout[-3000:]}\n{run.stderr[-3000:]}'
+    return out, run.stdout, json.loads((out / 'results.json').read_text())
+
+
+def test_progress_and_the_rmse_table_beside_the_paper(demo):
+    _, stdout, results = demo
+    for phase in ('1/5', '2/5', '3/5', '4/5', '5/5'):
+        assert phase in stdout
+    table = stdout[stdout.index("Tracking RMSE (N*m), beside the paper's"):]
+    assert table.count('| gear') == 10 and '3.855' in table  # gear1_group_a's paper RMSE
+    assert results['run']['quick'] and results['run']['clock_mode'] == 'lockstep'
+
+
+def test_experiments_were_recorded_to_readable_mcap_bags(demo):
+    out, _, results = demo
+    experiments = results['experiments']
+    assert len(experiments) == 2 + 3 + 4  # an excitation per gear, the paper's sines
+    for name, row in experiments.items():
+        bag = Path(row['bag'])
+        assert bag == out / 'bags' / name and (bag / 'metadata.yaml').is_file()
+        # about one measurement and one command per sample, plus the idle ends
+        assert row['messages'] >= 2 * row['duration_s'] * 1000
+    segment = segments_from_bags([out / 'bags' / 'gear2_excitation'],
+                                 {'i': '/bench/measurement:clutch2_current_a'}, 0.001)[0]
+    assert len(segment) >= 8000 and np.ptp(segment.channels['i']) > 1.0
+
+
+def test_identification_fits_every_model_above_its_floor(demo):
+    _, _, results = demo
+    table = results['identification']
+    expected = {f'gear{g}_{v}' for g in (1, 2) for v in (
+        'forward_paper', 'forward_best', 'inverse_paper', 'inverse_best', 'inverse_local')}
+    assert set(table) == expected
+    for spec, row in table.items():
+        assert 'refused' not in row, (spec, row)
+        held = [f for f in row['fits'].values() if f['held_out']]
+        assert len(held) == (3 if row['gear'] == 1 else 4), spec
+        floor = FIT_FLOOR_PERCENT[spec.rsplit('_', 1)[1]]
+        assert min(f['fit_percent'] for f in held) > floor, (spec, held)
+        assert row['spectral_radius'] < 1.0
+        assert Path(row['model_path']).is_file()
+    for gear in (1, 2):  # the richer structure beats the paper's on held-out data
+        assert table[f'gear{gear}_forward_best']['mean_held_out_fit_percent'] > \
+            table[f'gear{gear}_forward_paper']['mean_held_out_fit_percent']
+
+
+def test_feedforward_pid_beats_pid_alone_on_every_group(demo):
+    _, _, results = demo
+    tracking = results['tracking']
+    assert len(tracking) == 10
+    for name, row in tracking.items():
+        rmse = row['rmse_nm']
+        assert set(rmse) == {'feedforward_pid', 'pid', 'feedforward'}
+        assert all(math.isfinite(v) and v > 0 for v in rmse.values())
+        assert rmse['feedforward_pid'] < rmse['pid'], (name, rmse)
+        assert row['paper_rmse_nm'] > 0
+
+
+def test_upshift_series_has_no_interlock_violations(demo):
+    _, _, results = demo
+    upshifts = results['upshifts']
+    shifts = upshifts['shifts']
+    assert [s['kind'] for s in shifts] == ['upshift', 'downshift'] * 4
+    assert [s['torque_nm'] for s in shifts[::2]] == [30.0, 45.0, 60.0, 75.0]
+    assert all(s['success'] and s['tie_up_violations'] == 0 for s in shifts)
+    assert [s['final_gear'] for s in shifts] == [2, 1] * 4
+    assert upshifts['driver_tie_up_samples'] == 0
+
+
+def test_report_and_plots(demo):
+    out, _, results = demo
+    report = (out / 'report.md').read_text()
+    for heading in ('Identification experiments', 'Identification (DMDc)', 'Sine tracking',
+                    'Upshift series'):
+        assert heading in report
+    assert set(results['plots']) == {'fit_gear1', 'fit_gear2', 'tracking_gear1',
+                                     'tracking_gear2', 'upshift_series'}
+    import matplotlib.image
+
+    for path in results['plots'].values():
+        data = Path(path).read_bytes()
+        assert data.startswith(PNG_SIGNATURE), path
+        image = matplotlib.image.imread(path)
+        assert image.shape[0] > 300 and image.shape[1] > 500
+        assert f'({Path(path).name})' in report  # linked from the report
+
+
+def test_a_bad_output_folder_fails_with_one_line(tmp_path, ros_env):
+    blocker = tmp_path / 'file'
+    blocker.write_text('not a folder')
+    run = subprocess.run([sys.executable, '-m', 'mrfdct_ros.demo.cli', '--quick', '--out',
+                          str(blocker / 'out')], env=ros_env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 1
+    assert run.stderr.strip().startswith('demo failed:') and 'file' in run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1

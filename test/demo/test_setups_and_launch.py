@@ -1,0 +1,56 @@
+"""Node setups shared by the demo and launch/, and the launch files themselves."""
+
+import ast
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from mrfdct_ros.demo.setups import bench_setup, sim_setup
+from mrfdct_ros.paths import find_data
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_setups_name_installed_executables_and_shipped_config():
+    from test_install_layout import declared_console_scripts
+
+    scripts = set(declared_console_scripts())
+    for setup in (sim_setup(), bench_setup()):
+        for entry in setup:
+            assert entry.executable in scripts
+            for name in entry.config_files:
+                assert find_data(f'config/{name}').is_file()
+    sim = [e.executable for e in sim_setup()]
+    bench = [e.executable for e in bench_setup()]
+    assert sim == ['plant', 'driver', 'shift_scheduler', 'torque_controller', 'excitation',
+                   'dmdc_identifier']
+    assert 'plant' not in bench and set(bench) == set(sim) - {'plant'}
+    assert next(e for e in bench_setup() if e.executable == 'driver').params == \
+        {'backend': 'udp'}
+
+
+@pytest.mark.parametrize('name, setup', [('sim', sim_setup), ('bench', bench_setup)])
+def test_launch_files_describe_the_setup(name, setup):
+    pytest.importorskip('launch_ros', reason='ros2 launch is not installable from PyPI')
+    path = REPO / 'launch' / f'{name}.launch.py'
+    spec = importlib.util.spec_from_file_location(f'{name}_launch', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    nodes = description.entities
+    assert [n.node_executable for n in nodes] == [e.executable for e in setup()]
+    assert {n.node_package for n in nodes} == {'mrfdct_ros'}
+
+
+@pytest.mark.parametrize('name', ['sim', 'bench'])
+def test_launch_files_are_built_from_the_setups(name):
+    # Runs without ros2 launch: the file must hand its setup to launch_description().
+    tree = ast.parse((REPO / 'launch' / f'{name}.launch.py').read_text())
+    calls = [node for node in ast.walk(tree) if isinstance(node, ast.Call) and
+             getattr(node.func, 'id', None) == 'launch_description']
+    assert len(calls) == 1 and calls[0].args[0].func.id == f'{name}_setup'
+    from ament_index_python.packages import get_package_share_directory
+
+    installed = Path(get_package_share_directory('mrfdct_ros')) / 'launch' / f'{name}.launch.py'
+    assert installed.read_text() == (REPO / 'launch' / f'{name}.launch.py').read_text()
