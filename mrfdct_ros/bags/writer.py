@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys.store import Typestore
 
 from mrfdct_ros.bags.typestore import make_typestore
@@ -19,13 +20,18 @@ class BagWriter:
     rosbag2 version 9 (Jazzy) with MCAP storage.
     """
 
-    def __init__(self, path: str | Path, typestore: Typestore | None = None):
-        """Create a new bag directory at path (it must not exist)."""
+    def __init__(self, path: str | Path, typestore: Typestore | None = None,
+                 compression: str = 'none'):
+        """Create a new bag directory at path (it must not exist); chunks 'none' or 'zstd'."""
         self.path = Path(path)
+        if compression not in ('none', 'zstd'):
+            raise ValueError(f"compression: {compression!r} is not 'none' or 'zstd'")
         if self.path.exists():
             raise FileExistsError(f'{self.path}: already exists; a bag is never overwritten')
         self.typestore = typestore or make_typestore()
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if compression == 'zstd':  # MCAP chunk compression, as ros2 bag's zstd presets
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._connections = {}
         self.count = 0
 

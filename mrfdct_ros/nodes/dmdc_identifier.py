@@ -49,12 +49,15 @@ def _parameter_specs() -> dict[str, tuple]:
         'spec_file': ('', 'named model specs; empty: share/mrfdct_ros/config/model_specs.yaml'),
         'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %'),
         'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
+        'capture_compression': ('zstd', "MCAP chunk compression of captures: 'zstd' or 'none'"),
     }
 
 
 def _validate(values: dict) -> str | None:
     if not 0.0 <= values['min_fit_percent'] <= 100.0:
         return f"min_fit_percent: {values['min_fit_percent']} is not within 0..100"
+    if values['capture_compression'] not in ('zstd', 'none'):
+        return f"capture_compression: {values['capture_compression']!r} is not 'zstd' or 'none'"
     return None
 
 
@@ -186,7 +189,8 @@ class DmdcIdentifierNode(Node):
             response.message = f'topics not on the graph yet: {missing}'
             return response
         try:
-            self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore)
+            self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore,
+                                     self.values['capture_compression'])
             self.capture.__enter__()
         except (FileExistsError, OSError) as exc:
             self.capture, response.message = None, str(exc)
