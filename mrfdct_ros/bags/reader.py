@@ -21,7 +21,7 @@ from mrfdct_ros.bags.fast import decode_fields, dotted
 from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.ident.signals import Segment
 
-__all__ = ['BagError', 'FieldPath', 'read_series', 'segments_from_bags']
+__all__ = ['CHUNK_MESSAGES', 'BagError', 'FieldPath', 'read_series', 'segments_from_bags']
 
 _STEP = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$')
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrfdct_ros.bags.reader import BagError, segments_from_bags
+from mrfdct_ros.bags.reader import CHUNK_MESSAGES, BagError, segments_from_bags
 from mrfdct_ros.ident import IdentificationError, fit_model
 from mrfdct_ros.ident.spec import load_specs
 from mrfdct_ros.paths import find_data
@@ -48,6 +48,8 @@ def _parser() -> argparse.ArgumentParser:
                         help='time samples by header stamp (default) or by bag log time')
     parser.add_argument('-o', '--output', type=Path, required=True, help='model YAML to write')
     parser.add_argument('--plot', type=Path, default=None, help='PNG of the free-run fit')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='no progress bar (it is drawn on a terminal for long bags)')
     parser.add_argument('--min-fit', type=float, default=None,
                         help='refuse the model if a held-out free-run fit %% is below this')
     return parser
@@ -102,6 +104,30 @@ def _plot(model, segments, path: Path) -> None:
     temporary.replace(path)
 
 
+class ProgressBar:
+    """progress(read, total) of the bag reader as a bar on a terminal (nothing otherwise).
+
+    Drawn only for bags of more than one read chunk, so short runs stay quiet.
+    """
+
+    def __init__(self, stream, width: int = 30):
+        """Draw on stream (a terminal) with a bar of width characters."""
+        self.stream, self.width = stream, width
+        self.enabled = getattr(stream, 'isatty', lambda: False)()
+
+    def __call__(self, read: int, total: int) -> None:
+        """Redraw after read of total messages."""
+        if not self.enabled or total <= CHUNK_MESSAGES:
+            return
+        fraction = min(read / total, 1.0)
+        bar = '#' * int(fraction * self.width)
+        self.stream.write(f'\rreading bag [{bar:<{self.width}}] {fraction * 100:5.1f} %  '
+                          f'{read:,} / {total:,} messages')
+        if read >= total:
+            self.stream.write('\n')
+        self.stream.flush()
+
+
 def run(args) -> int:
     """Identify, print, write; raises IdentificationError or BagError on refusal."""
     spec_file = args.spec_file or find_data('config/model_specs.yaml')
@@ -110,10 +136,12 @@ def run(args) -> int:
         raise IdentificationError(f'{spec_file}: no spec {args.spec!r}; known: {sorted(specs)}')
     spec = specs[args.spec]
     fields = _fields(spec, args.field)
+    progress = None if args.no_progress else ProgressBar(sys.stderr)
     train = segments_from_bags(args.bags, fields, spec.dt_s, args.time_source,
-                               spec.max_gap_factor)
+                               spec.max_gap_factor, progress=progress)
     held_out = segments_from_bags(args.hold_out, fields, spec.dt_s, args.time_source,
-                                  spec.max_gap_factor) if args.hold_out else []
+                                  spec.max_gap_factor, progress=progress) \
+        if args.hold_out else []
     for segment in held_out:
         segment.held_out = True
     provenance = {'source_bags': [str(b) for b in args.bags + args.hold_out],

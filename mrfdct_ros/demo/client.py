@@ -158,11 +158,17 @@ class BenchClient:
         self.spin_until(self.shift_client.server_is_ready, timeout_s, 'the shift action')
 
     def start_capture(self, bag_path, topics) -> None:
-        """Start recording topics to an MCAP bag through the identifier."""
+        """Start recording topics to an MCAP bag through the identifier; wait until it hears."""
+        before = {t: self.node.count_subscribers(t) for t in topics}
         reply = self.call(StartCapture, 'start_capture',
                           StartCapture.Request(bag_path=str(bag_path), topics=list(topics)))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
+        # the recorder's new subscriptions must be matched before the experiment starts
+        self.spin_until(lambda: all(self.node.count_subscribers(t) > n
+                                    for t, n in before.items()), 30,
+                        f'the capture subscriptions of {bag_path}')
+        self.spin_for(0.2)
 
     def stop_capture(self) -> int:
         """Close the running capture; the number of messages written."""

@@ -116,8 +116,12 @@ class DmdcIdentifierNode(Node):
         goal = goal_handle.request
         result = Identify.Result()
 
-        def feedback(stage, progress):
-            goal_handle.publish_feedback(Identify.Feedback(stage=stage, progress=progress))
+        def feedback(stage, progress, messages_read=0):
+            goal_handle.publish_feedback(Identify.Feedback(
+                stage=stage, progress=progress, messages_read=messages_read))
+
+        def reading(read, total):  # the read is the first half of the work
+            feedback('reading', 0.5 * read / max(total, 1), read)
 
         try:
             spec, request = self._spec(goal.spec_yaml)
@@ -127,10 +131,11 @@ class DmdcIdentifierNode(Node):
             time_source = request.get('time_source', 'header')
             feedback('reading', 0.1)
             train = segments_from_bags([Path(p) for p in goal.bag_paths], fields, spec.dt_s,
-                                       time_source, spec.max_gap_factor)
+                                       time_source, spec.max_gap_factor, progress=reading)
             hold_out = [Path(p) for p in request.get('hold_out', [])]
             validate = segments_from_bags(hold_out, fields, spec.dt_s, time_source,
-                                          spec.max_gap_factor) if hold_out else []
+                                          spec.max_gap_factor, progress=reading) \
+                if hold_out else []
             for segment in validate:
                 segment.held_out = True
             if goal_handle.is_cancel_requested:

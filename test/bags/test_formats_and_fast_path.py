@@ -1,5 +1,7 @@
-"""Bag formats rosbags reads (MCAP plain/zstd/lz4, sqlite3, old metadata, embedded-only types)
-and the vectorised decoder against rosbags' per-message decoding."""
+"""Bag formats, and the vectorised decoder against rosbags' per-message decoding.
+
+Formats: MCAP plain, zstd and lz4 chunks, sqlite3, old metadata, types only embedded.
+"""
 
 import shutil
 
@@ -211,3 +213,33 @@ def test_a_custom_type_known_only_from_the_mcap_embedding(tmp_path):
     np.testing.assert_array_equal(fast['torque_nm'][1], np.arange(N) / 4.0)
     np.testing.assert_array_equal(fast['counts'][1], 2 * np.arange(N))
     np.testing.assert_array_equal(fast['torque_nm'][0], slow['torque_nm'][0])
+
+
+def test_progress_reaches_the_total_and_draws_a_bar_on_a_terminal(tmp_path, monkeypatch):
+    import io
+
+    from mrfdct_ros.bags import reader
+    from mrfdct_ros.cli.identify import ProgressBar
+
+    monkeypatch.setattr(reader, 'CHUNK_MESSAGES', 100)  # several chunks in a small bag
+    bag = tmp_path / 'bag'
+    write_all(bag)
+    calls = []
+    read_series(bag, {'cmd': '/cmd:data', 'z': '/wrench:wrench.torque.z'}, 'log',
+                progress=lambda read, total: calls.append((read, total)))
+    assert calls[-1] == (2 * N, 2 * N) and len(calls) >= 2 * N // 100
+    assert [r for r, _ in calls] == sorted(r for r, _ in calls)
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr('mrfdct_ros.cli.identify.CHUNK_MESSAGES', 100)
+    screen = Terminal()
+    bar = ProgressBar(screen, width=10)
+    for read, total in calls:
+        bar(read, total)
+    assert screen.getvalue().endswith('[##########] 100.0 %  1,200 / 1,200 messages\n')
+    quiet = ProgressBar(io.StringIO())  # not a terminal: nothing drawn
+    quiet(5, 1000)
+    assert quiet.stream.getvalue() == ''

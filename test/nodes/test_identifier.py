@@ -47,11 +47,15 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
         assert g.spin_until(lambda: pub.get_subscription_count() > 0 and
                             g.node.count_publishers('/bench/measurement') > 0, 30), g.logs()
+        subscribers = g.node.count_subscribers('/bench/measurement')
         capture = g.call(g.node.create_client(StartCapture, '/bench/start_capture'),
                        StartCapture.Request(bag_path=str(tmp_path / 'capture'),
                                             topics=['/bench/measurement']))
         assert capture.success, capture.message
-        g.spin_until(lambda: False, 1.0)  # the recorder's subscription matches
+        # the recorder's subscription is known here (and so, about now, to the driver)
+        assert g.spin_until(lambda: g.node.count_subscribers('/bench/measurement') >
+                            subscribers, 30), g.logs()
+        g.spin_until(lambda: False, 0.5)
         # drive the excitation in lockstep: one command per measurement
         def answer(msg):
             k = msg.sample_index
@@ -67,7 +71,11 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         result, feedback = identify(g, ActionClient(g.node, Identify, '/bench/identify'),
                                     [stop.bag_path], 'spec: gear1_forward_best', tmp_path / 'm')
         assert result.success, result.message
-        assert [f.feedback.stage for f in feedback][:2] == ['reading', 'fitting']
+        stages = [f.feedback.stage for f in feedback]
+        assert [s for k, s in enumerate(stages) if k == 0 or s != stages[k - 1]][:2] == \
+            ['reading', 'fitting']
+        read = [f.feedback.messages_read for f in feedback if f.feedback.stage == 'reading']
+        assert read[-1] >= len(EXCITATION) and read == sorted(read)  # messages read so far
         assert g.spin_until(lambda: models, 10) and models[-1].model_id == result.model_ids[0]
         from_action = LinearModel.load(result.model_paths[0])
         # the same samples straight from the subscription give the same model
