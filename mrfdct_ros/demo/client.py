@@ -26,7 +26,7 @@ from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 RECORD_QOS = QoSProfile(history=STREAM_QOS.history, depth=20000,
                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
 
-__all__ = ['BenchClient', 'DemoError']
+__all__ = ['RECORD_QOS', 'BenchClient', 'DemoError']
 
 _PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
                     int: ('integer_value', ParameterType.PARAMETER_INTEGER),
@@ -159,14 +159,18 @@ class BenchClient:
 
     def start_capture(self, bag_path, topics) -> None:
         """Start recording topics to an MCAP bag through the identifier; wait until it hears."""
-        before = {t: self.node.count_subscribers(t) for t in topics}
+        def subscriptions(topic):
+            return {bytes(info.endpoint_gid) for info in
+                    self.node.get_subscriptions_info_by_topic(topic)
+                    if info.node_name == 'dmdc_identifier'}
+
+        before = {t: subscriptions(t) for t in topics}
         reply = self.call(StartCapture, 'start_capture',
                           StartCapture.Request(bag_path=str(bag_path), topics=list(topics)))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
         # the recorder's new subscriptions must be matched before the experiment starts
-        self.spin_until(lambda: all(self.node.count_subscribers(t) > n
-                                    for t, n in before.items()), 30,
+        self.spin_until(lambda: all(subscriptions(t) - old for t, old in before.items()), 30,
                         f'the capture subscriptions of {bag_path}')
         self.spin_for(0.2)
 

@@ -32,13 +32,15 @@ def _atomic_write(path: Path, text: str) -> None:
 
 def rmse_table(tracking: dict) -> str:
     """The tracking RMSE table (markdown), each group beside the paper's RMSE."""
-    lines = ['| group | FF + PID | PID only | FF only | paper (FF + PID) |',
-             '|---|---:|---:|---:|---:|']
+    lines = ['| group | FF + PID | PID only | FF only | paper (FF + PID) | reference min / '
+             'bench min, N*m |', '|---|---:|---:|---:|---:|---|']
     for name, row in tracking.items():
         r = row['rmse_nm']
         paper = f"{row['paper_rmse_nm']:.3f}" if row.get('paper_rmse_nm') else '-'
+        floor = ' (below the drag floor)' if row.get('below_drag_floor') else ''
         lines.append(f"| {name} | {r['feedforward_pid']:.3f} | {r['pid']:.3f} | "
-                     f"{r['feedforward']:.3f} | {paper} |")
+                     f"{r['feedforward']:.3f} | {paper} | {row['reference_min_nm']:.1f} / "
+                     f"{row['measured_min_nm']:.1f}{floor} |")
     return '\n'.join(lines)
 
 

@@ -246,6 +246,12 @@ class Study:
                     error = window['reference_nm'] - window['torque_nm']
                     row['rmse_nm'][mode] = float(np.sqrt(np.mean(error ** 2)))
                     self.traces[(name, mode)] = window
+                    if mode == 'feedforward_pid':
+                        # below the bench's idle drag no controller can follow the reference
+                        row['reference_min_nm'] = float(window['reference_nm'].min())
+                        row['measured_min_nm'] = float(window['torque_nm'].min())
+                        row['below_drag_floor'] = row['reference_min_nm'] < \
+                            row['measured_min_nm'] - 2.0
                 self.say(f'    {name}: RMSE ' + '  '.join(
                     f'{m} {row["rmse_nm"][m]:.3f}' for m in MODES)
                     + f'  (paper {scenario.paper_rmse_nm})')

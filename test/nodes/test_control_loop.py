@@ -19,6 +19,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa:
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
+from mrfdct_ros.demo.client import RECORD_QOS  # noqa: E402
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 
 SCENARIOS = """
@@ -45,11 +46,11 @@ class Recorder:
         self.subs = [
             node.create_subscription(BenchMeasurement, '/bench/measurement',
                                      lambda m: self.measurements.setdefault(m.sample_index, m),
-                                     STREAM_QOS),
+                                     RECORD_QOS),
             node.create_subscription(TorqueReference, '/bench/torque_reference',
                                      lambda m: self.references.setdefault(m.sample_index, m),
-                                     STREAM_QOS),
-            node.create_subscription(PlantTruth, '/bench/truth', self.truth.append, STREAM_QOS),
+                                     RECORD_QOS),
+            node.create_subscription(PlantTruth, '/bench/truth', self.truth.append, RECORD_QOS),
             node.create_subscription(GearState, '/bench/gear_state', self.gear.append,
                                      LATCHED_QOS)]
 
