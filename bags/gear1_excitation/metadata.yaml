@@ -1,0 +1,38 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data: null
+  duration:
+    nanoseconds: 23986208623
+  files:
+  - duration:
+      nanoseconds: 23986208623
+    message_count: 30476
+    path: gear1_excitation.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797098388007989302
+  message_count: 30476
+  relative_file_paths:
+  - gear1_excitation.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1797098388007989302
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 15238
+    topic_metadata:
+      name: /bench/measurement
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/BenchMeasurement
+      type_description_hash: 
+        RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
+  - message_count: 15238
+    topic_metadata:
+      name: /bench/current_command
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/ClutchCurrents
+      type_description_hash: 
+        RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
+  version: 9
