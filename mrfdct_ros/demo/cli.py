@@ -75,7 +75,7 @@ def _run(args, env: dict, domain: int) -> int:
 
     clock = 'realtime' if args.realtime else 'lockstep'
     plan = Plan.quick_plan(clock) if args.quick else Plan(clock_mode=clock)
-    study = Study(args.out, plan, env)
+    study = Study(args.out, plan)
     try:
         study.prepare()
     except OSError as exc:

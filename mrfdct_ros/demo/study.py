@@ -65,7 +65,6 @@ class Study:
 
     out: Path
     plan: Plan = field(default_factory=Plan)
-    env: dict = field(default_factory=dict)
     log: Callable[[str], None] | None = None  # where progress lines go (default: stdout)
     results: dict = field(default_factory=dict)
     traces: dict = field(default_factory=dict)
