@@ -1,11 +1,16 @@
-"""Where the package's installed data (config, msg_defs) is, with or without a ROS install."""
+"""Files: where the installed data is (config, msg_defs), and writing a file atomically.
+
+The data is found with or without a ROS install.
+"""
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from pathlib import Path
 
-__all__ = ['data_directories', 'find_data']
+__all__ = ['data_directories', 'find_data', 'write_text_atomic']
 
 _SOURCE_TREE = Path(__file__).resolve().parents[1]
 
@@ -30,3 +35,22 @@ def find_data(relative: str) -> Path:
             return candidate
     raise FileNotFoundError(f'{relative} not found; looked in: '
                             + ', '.join(str(c) for c in candidates))
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write text to path through a temporary file in its folder renamed into place.
+
+    Readers never see half a file, and a failed write leaves nothing behind.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
+    try:
+        with os.fdopen(handle, 'w') as stream:
+            stream.write(text)
+        os.chmod(temporary, 0o644)  # mkstemp makes it private; these files are for reading
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -16,18 +14,11 @@ import numpy as np  # noqa: E402
 from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
 from mrfdct_ros.demo.study import HELD_OUT_HZ, hz_label  # noqa: E402
 from mrfdct_ros.ident.model import LinearModel  # noqa: E402
+from mrfdct_ros.paths import write_text_atomic  # noqa: E402
 
 __all__ = ['rmse_table', 'write_report']
 
 _MODE_TITLES = {'feedforward_pid': 'FF + PID', 'pid': 'PID only', 'feedforward': 'FF only'}
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
-    with os.fdopen(handle, 'w') as stream:
-        stream.write(text)
-    os.chmod(temporary, 0o644)  # mkstemp makes it private; a report is for reading
-    os.replace(temporary, path)
 
 
 def rmse_table(tracking: dict) -> str:
@@ -160,7 +151,7 @@ def write_report(study) -> Path:
         plots['upshift_series'] = out / 'upshift_series.png'
         _upshift_plot(plots['upshift_series'], study.traces['upshift_series'])
     results['plots'] = {k: str(v) for k, v in plots.items()}
-    _atomic_write(out / 'results.json', json.dumps(results, indent=2, sort_keys=True))
+    write_text_atomic(out / 'results.json', json.dumps(results, indent=2, sort_keys=True))
 
     meta = results['run']
     text = [f"# mrfdct_ros demo report\n\nSimulated bench over DDS ({meta['clock_mode']}, "
@@ -192,5 +183,5 @@ def write_report(study) -> Path:
                  _upshift_table(up),
                  f"\nDriver tie-up faults during the series: {up['driver_tie_up_samples']} "
                  'samples.\n', '![upshift series](upshift_series.png)\n']
-    _atomic_write(out / 'report.md', '\n'.join(text))
+    write_text_atomic(out / 'report.md', '\n'.join(text))
     return out / 'report.md'

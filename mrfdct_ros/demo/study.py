@@ -117,6 +117,7 @@ class Study:
                     'bias_a': 0.9, 'lead_in_s': self.plan.sine_lead_in_s,
                     'duration_s': max(self.plan.sine_cycles / hz, self.plan.sine_min_s)}
         (self.config / 'excitation.yaml').write_text(yaml.safe_dump({'programs': programs}))
+        self.programs = programs
         source = yaml.safe_load(find_data('config/scenarios.yaml').read_text())
         scenarios = {}
         for name, entry in source['scenarios'].items():
@@ -160,9 +161,8 @@ class Study:
     def experiments(self, bench: BenchClient) -> None:
         """Step 1: an excitation run per gear and the held-out sines, each to an MCAP bag."""
         self.say('1/5 identification experiments (open-loop current, recorded to MCAP)')
-        programs = yaml.safe_load((self.config / 'excitation.yaml').read_text())['programs']
         recorded = {}
-        for name, entry in programs.items():
+        for name, entry in self.programs.items():
             path = self.bags / name
             bench.start_capture(path, CAPTURED)
             duration = entry['duration_s'] + entry.get('lead_in_s', 0.0)
@@ -272,18 +272,17 @@ class Study:
         start, samples = bench.run('start_scenario', 'upshift_series',
                                    self._timeout(int(round(scenario.duration_s / DT_S))),
                                    self._progress('upshift_series'))
-        expected = 2 * len(yaml.safe_load((self.config / 'scenarios.yaml').read_text())[
-            'scenarios']['upshift_series']['torques_nm'])
+        groups = scenario.segments[0::4]  # each group: gear 1, upshift, gear 2, downshift
+        expected = 2 * len(groups)
         bench.spin_until(lambda: len(bench.shift_results) - before >= expected, 30,
                          f'{expected} shift results')
         messages = bench.stop_capture()
         window = bench.window(start, start + samples)
         self.traces['upshift_series'] = window
-        torques = scenario.segments[0::4]
         shifts = []
         for k, result in enumerate(bench.shift_results[before:before + expected]):
             shifts.append({
-                'group': k // 2 + 1, 'torque_nm': float(torques[k // 2].trajectory.sample(0)[0]),
+                'group': k // 2 + 1, 'torque_nm': float(groups[k // 2].trajectory.sample(0)[0]),
                 'kind': 'upshift' if k % 2 == 0 else 'downshift',
                 'success': bool(result.success), 'final_gear': int(result.final_gear),
                 'shift_time_s': result.shift_time_s, 'torque_dip_nm': result.torque_dip_nm,

@@ -8,7 +8,6 @@ regime and switches between them by an exogenous schedule; C, D and the state ar
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from mrfdct_ros.ident.errors import IdentificationError
 from mrfdct_ros.ident.metrics import fit_metrics, nrmse_fit_percent
 from mrfdct_ros.ident.signals import Segment
 from mrfdct_ros.ident.spec import ModelSpec
+from mrfdct_ros.paths import write_text_atomic
 
 __all__ = ['FILE_FORMAT', 'LinearModel', 'assemble_state_space', 'simulate_linear']
 
@@ -246,17 +246,7 @@ class LinearModel:
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically: a temporary file in the same folder renamed into place."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
-        try:
-            with os.fdopen(handle, 'w') as stream:
-                stream.write(self.to_yaml())
-            os.replace(temporary, path)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        return path
+        return write_text_atomic(path, self.to_yaml())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> LinearModel:

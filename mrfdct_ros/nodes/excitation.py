@@ -45,8 +45,8 @@ class ExcitationNode(Node):
         """Declare parameters, load the programs, wire topics and services."""
         super().__init__('excitation')
         self._specs = _parameter_specs()
-        declare_parameters(self, self._specs, _validate)
-        values = parameter_values(self, self._specs)
+        declare_parameters(self, self._specs, self._validate_and_apply)
+        values = parameter_values(self, self._specs)  # the first validation set self.enabled
         path = values['program_file'] or str(find_data('config/excitation.yaml'))
         try:
             self.programs = load_programs(path, float(values['dt_s']))
@@ -62,6 +62,12 @@ class ExcitationNode(Node):
         self.create_service(Trigger, '~/stop_program', self._on_stop)
         self.get_logger().info(f'excitation ready: {len(self.programs)} programs from {path}')
 
+    def _validate_and_apply(self, values: dict) -> str | None:
+        error = _validate(values)
+        if error is None:
+            self.enabled = bool(values['enabled'])  # read on every sample: kept, not looked up
+        return error
+
     def _on_measurement(self, msg: BenchMeasurement) -> None:
         if msg.sample_index == self.last_index:
             return  # a lockstep step offered again: it was answered already
@@ -75,7 +81,7 @@ class ExcitationNode(Node):
                 self.get_logger().info(f'program {self.program.name} finished at step '
                                        f'{msg.sample_index}')
                 self.program = None
-        if not self.get_parameter('enabled').value:
+        if not self.enabled:
             return
         command = ClutchCurrents(sample_index=msg.sample_index,
                                  clutch1_current_a=float(commands[0]),
@@ -91,7 +97,7 @@ class ExcitationNode(Node):
             response.message = f'no program {request.scenario!r}; known: {sorted(self.programs)}'
         elif self.program is not None:
             response.message = f'program {self.program.name} is running'
-        elif not self.get_parameter('enabled').value:
+        elif not self.enabled:
             response.message = 'excitation is disabled (enabled: false)'
         elif self.last_index is None:
             response.message = 'no measurements yet: the bench is not running'
