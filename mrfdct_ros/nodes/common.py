@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 from collections.abc import Callable
 
 import rclpy
@@ -11,6 +13,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ['LATCHED_QOS', 'STREAM_QOS', 'declare_parameters', 'parameter_values', 'run_node',
            'seconds_from_stamp', 'stamp_from_seconds']
@@ -75,28 +78,32 @@ def seconds_from_stamp(stamp: Time) -> float:
 
 
 def run_node(factory: Callable[[], Node], args=None) -> None:
-    """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom."""
-    rclpy.init(args=args)
+    """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom.
+
+    SIGINT and SIGTERM only ask the spin loop to stop; the loop's thread then destroys the
+    node and shuts rclpy down. rclpy's own handler shuts the context down from its signal
+    thread while the executor may be taking a message, which failed one shutdown in about
+    thirty with the events executor (a take error, a double shutdown, or a hang).
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
     node = None
     try:
         node = factory()
-        # The events executor dispatches callbacks in C++: about 3x the lockstep rate of the
-        # default executor. Its spin() busy-waits in this rclpy (7.1.6); spin_once does not.
+        # The events executor dispatches callbacks in C++: about 1.5x the lockstep rate of
+        # the default executor. Its spin() busy-waits in this rclpy (7.1.6); spin_once does
+        # not, and returning every 0.1 s lets the signal handler run.
         executor = EventsExecutor()
         executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.5)
+        while rclpy.ok() and not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
         print(f'error: {exc}', flush=True)
         raise SystemExit(2) from None
-    except RuntimeError:
-        # Ctrl-C shuts the context down while the executor may be taking a message; rclpy
-        # then raises from the take ("Unable to convert call argument"). Only then is it
-        # harmless.
-        if rclpy.ok():
-            raise
     finally:
         if node is not None:
             node.destroy_node()
