@@ -2,9 +2,10 @@
 
 Messages per second decoded by the vectorised path and by rosbags (one object per message),
 side by side, and end-to-end seconds and peak memory for identifying a model from bags of
-1e5, 1e6 and 1e7 BenchMeasurement messages (bag read, resampling, features, DMDc). Each
+1e5, 1e6 and 1e7 BenchMeasurement messages (one bag read resampled into a SegmentStore on
+disk, then features, DMDc Gram accumulation and free-run metrics a block at a time). Each
 run is its own process; peak memory is sampled above the resident size at its start, for
-the read alone and for read + identification.
+the read alone (values kept in memory) and for the whole identification (flat).
 
     .venv/bin/python bench/bench_bags.py [--sizes 1e5,1e6,1e7] [--out out/bench/bags.json]
 """
@@ -121,10 +122,15 @@ def decode_rates(n: int) -> dict:
 
 
 def identify_one(bag: Path, n: int, fast: bool) -> dict:
-    """In this (fresh) process: read the bag, then identify from it, timed separately."""
+    """In this (fresh) process: read the bag alone, then identify from it end to end.
+
+    Identification is what mrfdct-identify does: the bag is read once, resampled into a
+    SegmentStore on disk, and fitted and evaluated from there a block at a time.
+    """
     from mrfdct_ros.bags.reader import read_series, segments_from_bags
     from mrfdct_ros.ident import fit_model
     from mrfdct_ros.ident.spec import load_specs
+    from mrfdct_ros.ident.store import SegmentStore
 
     spec = load_specs(REPO / 'config' / 'model_specs.yaml')['gear1_forward_paper']
     started = time.perf_counter()
@@ -132,8 +138,10 @@ def identify_one(bag: Path, n: int, fast: bool) -> dict:
         read_series(bag, FIELDS, fast=fast)
     read_s = time.perf_counter() - started
     started = time.perf_counter()
-    with PeakRss() as memory:
-        segments = segments_from_bags([bag], FIELDS, spec.dt_s, fast=fast)
+    with PeakRss() as memory, SegmentStore(bag.parent) as store:
+        segments = segments_from_bags([bag], FIELDS, spec.dt_s, fast=fast, store=store)
+        resampled_s = time.perf_counter() - started
+        store_mb = store.size_bytes / 1e6
         with warnings.catch_warnings():
             warnings.simplefilter('ignore')
             model = fit_model(spec, segments)
@@ -141,6 +149,8 @@ def identify_one(bag: Path, n: int, fast: bool) -> dict:
     return {'messages': n, 'path': 'fast' if fast else 'rosbags',
             'bag_mb': sum(f.stat().st_size for f in bag.iterdir()) / 1e6,
             'read_s': read_s, 'read_msgs_per_s': n / read_s, 'identify_s': total_s,
+            'read_and_resample_s': resampled_s, 'fit_and_metrics_s': total_s - resampled_s,
+            'store_mb': store_mb,
             'read_peak_rss_above_start_mb': read_memory.peak - read_memory.base,
             'peak_rss_above_start_mb': memory.peak - memory.base,
             'fit_percent': model.fits[0]['fit_percent']}
@@ -148,10 +158,11 @@ def identify_one(bag: Path, n: int, fast: bool) -> dict:
 
 def _print(row: dict) -> None:
     print(f"{row['messages']:>9} msgs {row['path']:<8} bag {row['bag_mb']:7.1f} MB  read "
-          f"{row['read_s']:6.2f} s ({row['read_msgs_per_s'] / 1e3:4.0f} k msg/s)  identify "
-          f"{row['identify_s']:6.2f} s  peak +{row['read_peak_rss_above_start_mb']:5.0f} / "
-          f"+{row['peak_rss_above_start_mb']:5.0f} MB  fit "
-          f"{row['fit_percent']:.1f} %", flush=True)
+          f"{row['read_s']:6.2f} s ({row['read_msgs_per_s'] / 1e3:4.0f} k msg/s, peak "
+          f"+{row['read_peak_rss_above_start_mb']:4.0f} MB)  identify {row['identify_s']:6.2f} s"
+          f" (read+resample {row['read_and_resample_s']:6.2f} s, fit+metrics "
+          f"{row['fit_and_metrics_s']:5.2f} s, peak +{row['peak_rss_above_start_mb']:4.0f} MB,"
+          f" store {row['store_mb']:5.0f} MB)  fit {row['fit_percent']:.1f} %", flush=True)
 
 
 def main(argv=None):

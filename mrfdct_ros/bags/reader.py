@@ -10,24 +10,24 @@ mrfdct_interfaces from msg_defs are used.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from mrfdct_ros.bags.errors import BagError
 from mrfdct_ros.bags.fast import decode_fields, dotted
+from mrfdct_ros.bags.grid import UniformGrid
 from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.ident.signals import Segment
+from mrfdct_ros.ident.store import SegmentStore
 
-__all__ = ['CHUNK_MESSAGES', 'BagError', 'FieldPath', 'read_series', 'segments_from_bags']
+__all__ = ['CHUNK_MESSAGES', 'BagError', 'FieldPath', 'iter_series', 'read_series',
+           'segments_from_bags']
 
 _STEP = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$')
-
-
-class BagError(ValueError):
-    """A bag, topic or field that cannot be read as asked; the message names which."""
 
 
 @dataclass(frozen=True)
@@ -89,15 +89,15 @@ def _open(paths: list[Path]) -> AnyReader:
 CHUNK_MESSAGES = 65536  # raw messages buffered per topic before they are decoded
 
 
-def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header',
+def iter_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header',
                 fast: bool = True, progress: Callable[[int, int], None] | None = None
-                ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{channel: (t_s, values)} for each channel's field path, in bag order.
+                ) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+    """(channel, t_s, values) chunks of each channel's field path, each chunk in bag order.
 
-    Messages are decoded a chunk at a time, vectorised where the layout allows (fast=False
-    forces rosbags' per-message decoding; the numbers are the same), so memory grows with
-    the values kept, 8 bytes each, not with message objects. progress(read, total) is called
-    after every chunk.
+    Messages are decoded a chunk of CHUNK_MESSAGES per topic at a time, vectorised where the
+    layout allows (fast=False forces rosbags' per-message decoding; the numbers are the
+    same), so memory holds one chunk, not the bag. progress(read, total) is called after
+    every chunk. A channel without messages raises BagError at the end.
     """
     if time_source not in ('header', 'log'):
         raise BagError(f"time_source: {time_source!r} is not 'header' or 'log'")
@@ -115,30 +115,53 @@ def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'hea
         total = sum(c.msgcount for c in connections)
         decoder = _TopicDecoder(path, reader, parsed, time_source, fast)
         read = 0
-        try:
-            for connection, timestamp, raw in reader.messages(connections=connections):
-                if decoder.add(connection, timestamp, raw):
-                    decoder.flush(connection)
-                read += 1
-                if progress is not None and read % CHUNK_MESSAGES == 0:
-                    progress(read, total)
-            for connection in connections:
-                decoder.flush(connection)
-        except BagError:
-            raise
-        except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
-            raise BagError(f'{path}: cannot read messages ({exc})') from None
+        messages = reader.messages(connections=connections)
+        while True:
+            try:
+                connection, timestamp, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
+                raise BagError(f'{path}: cannot read messages ({exc})') from None
+            if decoder.add(connection, timestamp, raw):
+                yield from _decoded(path, decoder, connection)
+            read += 1
+            if progress is not None and read % CHUNK_MESSAGES == 0:
+                progress(read, total)
+        for connection in connections:
+            yield from _decoded(path, decoder, connection)
         if progress is not None:
             progress(read, total)
     finally:
         reader.close()
-    series = {}
-    for channel, (times, values) in decoder.out.items():
-        if not times:
+    for channel, count in decoder.counts.items():
+        if not count:
             raise BagError(f'{path}: {parsed[channel].topic} has no messages '
                            f'(channel {channel})')
-        series[channel] = (np.concatenate(times), np.concatenate(values))
-    return series
+
+
+def _decoded(path, decoder, connection) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    try:
+        return list(decoder.flush(connection))
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001  (corrupt message data)
+        raise BagError(f'{path}: cannot decode {connection.topic} ({exc})') from None
+
+
+def read_series(bag: str | Path, fields: dict[str, str], time_source: str = 'header',
+                fast: bool = True, progress: Callable[[int, int], None] | None = None
+                ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{channel: (t_s, values)} for each channel's field path, in bag order (see iter_series).
+
+    Memory grows with the values kept, 8 bytes each, not with message objects.
+    """
+    parts: dict[str, tuple[list, list]] = {channel: ([], []) for channel in fields}
+    for channel, t, values in iter_series(bag, fields, time_source, fast, progress):
+        parts[channel][0].append(t)
+        parts[channel][1].append(values)
+    return {channel: (np.concatenate(times), np.concatenate(values))
+            for channel, (times, values) in parts.items()}
 
 
 class _TopicDecoder:
@@ -150,7 +173,7 @@ class _TopicDecoder:
         for channel, field in parsed.items():
             self.by_topic.setdefault(field.topic, []).append((channel, field))
         self.buffers = {topic: ([], []) for topic in self.by_topic}
-        self.out = {channel: ([], []) for channel in parsed}
+        self.counts = {channel: 0 for channel in parsed}
         self.checked: set[str] = set()
 
     def add(self, connection, timestamp: int, raw) -> bool:
@@ -160,8 +183,8 @@ class _TopicDecoder:
         stamps.append(timestamp)
         return len(raws) >= CHUNK_MESSAGES
 
-    def flush(self, connection) -> None:
-        """Decode and keep the buffered messages of connection's topic."""
+    def flush(self, connection) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+        """Decode the buffered messages of connection's topic: (channel, t_s, values)."""
         raws, stamps = self.buffers[connection.topic]
         if not raws:
             return
@@ -185,11 +208,11 @@ class _TopicDecoder:
             decoded = self._objects(raws, connection, channels, where, header)
         t = decoded[' sec'] + decoded[' nanosec'] * 1e-9 if header else \
             np.asarray(stamps, dtype=np.int64) * 1e-9
-        for channel, _ in channels:
-            self.out[channel][0].append(t)
-            self.out[channel][1].append(decoded[channel])
         raws.clear()
         stamps.clear()
+        for channel, _ in channels:
+            self.counts[channel] += len(t)
+            yield channel, t, decoded[channel]
 
     def _objects(self, raws, connection, channels, where, header) -> dict[str, np.ndarray]:
         columns = {channel: [] for channel, _ in channels}
@@ -209,58 +232,61 @@ class _TopicDecoder:
         return decoded
 
 
-def _intervals(t: np.ndarray, limit: float) -> list[tuple[float, float]]:
-    breaks = np.flatnonzero(np.diff(t) > limit)
-    starts = np.r_[0, breaks + 1]
-    ends = np.r_[breaks, len(t) - 1]
-    return [(t[a], t[b]) for a, b in zip(starts, ends, strict=True) if b > a]
-
-
 def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: str = 'header',
                        max_gap_factor: float = 3.0, min_duration_s: float = 0.0,
-                       fast: bool = True, progress: Callable[[int, int], None] | None = None
-                       ) -> list[Segment]:
+                       fast: bool = True, progress: Callable[[int, int], None] | None = None,
+                       store: SegmentStore | None = None) -> list:
     """Uniformly sampled segments where every channel has data, split at any channel's gap.
 
     Channels from different topics are interpolated onto one grid of step dt_s inside the
     intervals they all cover; nothing is interpolated across a gap longer than
     max_gap_factor * dt_s. Timestamps of a channel must not go backwards; repeated stamps
-    (a sample offered again) keep their first message. fast and progress: see read_series.
+    (a sample offered again) keep their first message. fast and progress: see iter_series.
+
+    The bag is read once, a chunk at a time. Without a store the segments are Segments in
+    memory; with one they are written to its files as they are resampled (StoredSegment),
+    so memory stays flat however long the bags are.
     """
     segments = []
     for bag in [bags] if isinstance(bags, (str, Path)) else bags:
-        series = read_series(bag, fields, time_source, fast, progress)
-        covered = None
-        for channel, (t, v) in series.items():
-            bad = np.flatnonzero(~np.isfinite(v))
-            if bad.size:
-                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): {bad.size} '
-                               f'non-finite value(s), first at t = {t[bad[0]]:.6f} s')
-            steps = np.diff(t)
-            if np.any(steps < 0):
-                k = int(np.flatnonzero(steps < 0)[0])
-                raise BagError(f'{bag}: channel {channel} ({fields[channel]}): timestamps go '
-                               f'backwards at message {k + 1} ({t[k]:.9f} s, then '
-                               f'{t[k + 1]:.9f} s)')
-            if np.any(steps == 0):
-                # A repeated stamp is the same sample offered again (a lockstep bench waiting
-                # for its command); the first copy is kept.
-                keep = np.r_[True, steps > 0]
-                t, v = t[keep], v[keep]
-                series[channel] = (t, v)
-            mine = _intervals(t, max_gap_factor * dt_s)
-            covered = mine if covered is None else [
-                (max(a0, b0), min(a1, b1)) for a0, a1 in covered for b0, b1 in mine
-                if max(a0, b0) < min(a1, b1)]
-        for index, (start, stop) in enumerate(covered or []):
-            n = int(np.floor((stop - start) / dt_s + 1e-9)) + 1
-            if n < 2 or (n - 1) * dt_s < min_duration_s:
-                continue
-            grid = start + dt_s * np.arange(n)
-            values = {c: np.interp(grid, t, v) for c, (t, v) in series.items()}
-            name = Path(bag).name if len(covered) == 1 else f'{Path(bag).name}#{index}'
-            segments.append(Segment(name, dt_s, values, t0_s=float(start),
-                                    meta={'bag': str(bag)}))
+        labels = {c: f'{bag}: channel {c} ({fields[c]})' for c in fields}
+        grid = UniformGrid(labels, dt_s, max_gap_factor, min_duration_s)
+        sinks: dict[int, object] = {}
+        mine = []
+
+        def take(blocks, bag=bag, sinks=sinks, mine=mine):
+            for block in blocks:
+                if block.interval not in sinks:
+                    sinks[block.interval] = (store.writer if store else _MemorySink)(
+                        Path(bag).name, dt_s, block.t0_s, list(fields), {'bag': str(bag)})
+                sinks[block.interval].append(block.values)
+                if block.last:
+                    mine.append((block.interval, sinks.pop(block.interval).close()))
+
+        for channel, t, values in iter_series(bag, fields, time_source, fast, progress):
+            take(grid.add(channel, t, values))
+        take(grid.finish())
+        for index, segment in mine:
+            segment.name = Path(bag).name if grid.intervals == 1 else \
+                f'{Path(bag).name}#{index}'
+            segments.append(segment)
     if not segments:
         raise BagError(f'{bags}: no interval where every channel has data')
     return segments
+
+
+class _MemorySink:
+    """Collects grid blocks of one interval into an in-memory Segment."""
+
+    def __init__(self, name, dt_s, t0_s, channels, meta):
+        self.segment = (name, dt_s, t0_s, meta)
+        self.parts = {c: [] for c in channels}
+
+    def append(self, values: dict[str, np.ndarray]) -> None:
+        for channel, column in values.items():
+            self.parts[channel].append(column)
+
+    def close(self) -> Segment:
+        name, dt_s, t0_s, meta = self.segment
+        return Segment(name, dt_s, {c: np.concatenate(p) for c, p in self.parts.items()},
+                       t0_s=t0_s, meta=meta)

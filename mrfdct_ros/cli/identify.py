@@ -7,6 +7,8 @@ calibrated measurement topic (/bench/measurement, BenchMeasurement); --field CHA
 a channel to any numeric field of any topic (e.g. output_torque_nm=/wrench:wrench.torque.z).
 Prints the model, its free-run metrics per segment and the spectral radius; writes the model
 YAML atomically and, with --plot, a PNG of measured against free-run simulated output.
+Each bag is read once; the resampled data go to a temporary folder (--work-dir) and are
+fitted and evaluated from there a block at a time, so memory stays flat for any bag length.
 Exit code 0 on success, 1 with a one-line reason on any failure, 2 for bad usage.
 """
 
@@ -21,7 +23,9 @@ import numpy as np
 
 from mrfdct_ros.bags.reader import CHUNK_MESSAGES, BagError, segments_from_bags
 from mrfdct_ros.ident import IdentificationError, fit_model
+from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.ident.store import SegmentStore
 from mrfdct_ros.paths import find_data
 
 __all__ = ['main']
@@ -50,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--plot', type=Path, default=None, help='PNG of the free-run fit')
     parser.add_argument('--no-progress', action='store_true',
                         help='no progress bar (it is drawn on a terminal for long bags)')
+    parser.add_argument('--work-dir', type=Path, default=None,
+                        help='folder for the resampled data while identifying, 8 bytes per '
+                             'sample and channel, removed afterwards (default: system temp)')
     parser.add_argument('--min-fit', type=float, default=None,
                         help='refuse the model if a held-out free-run fit %% is below this')
     return parser
@@ -81,6 +88,24 @@ def _table(model) -> str:
     return '\n'.join(lines)
 
 
+PLOT_POINTS = 20_000  # per segment: a long segment is plotted at every k-th sample
+
+
+def _trace(model, segment):
+    """(t, y, y_hat) of the first output's free run, thinned to at most PLOT_POINTS."""
+    step = max(1, -(-len(segment) // PLOT_POINTS))
+    ys, y_hats, done = [], [], 0
+    for y, y_hat in model.free_run_blocks(segment):
+        keep = np.arange((-done) % step, y.shape[1], step)
+        ys.append(y[0, keep])
+        y_hats.append(y_hat[0, keep])
+        done += y.shape[1]
+    y, y_hat = np.concatenate(ys), np.concatenate(y_hats)
+    start = segment.t0_s + (feat.lags(model.spec) + feat.feature_offset(
+        model.spec, segment.dt_s)) * segment.dt_s
+    return start + np.arange(len(y)) * step * segment.dt_s, y, y_hat
+
+
 def _plot(model, segments, path: Path) -> None:
     import matplotlib
 
@@ -89,10 +114,9 @@ def _plot(model, segments, path: Path) -> None:
 
     fig, axes = plt.subplots(len(segments), 1, figsize=(10, 2.6 * len(segments)), squeeze=False)
     for ax, segment in zip(axes[:, 0], segments, strict=True):
-        y, y_hat = model.free_run(segment)
-        t = segment.t0_s + np.arange(y.shape[1]) * segment.dt_s
-        ax.plot(t, y[0], label='measured', lw=0.8)
-        ax.plot(t, y_hat[0], label='free-run model', lw=0.8)
+        t, y, y_hat = _trace(model, segment)
+        ax.plot(t, y, label='measured', lw=0.8)
+        ax.plot(t, y_hat, label='free-run model', lw=0.8)
         ax.set_title(segment.name + (' (held out)' if segment.held_out else ''), fontsize=9)
         ax.set_ylabel(model.output_names[0])
     axes[-1, 0].set_xlabel('time, s')
@@ -137,10 +161,16 @@ def run(args) -> int:
     spec = specs[args.spec]
     fields = _fields(spec, args.field)
     progress = None if args.no_progress else ProgressBar(sys.stderr)
+    with SegmentStore(args.work_dir) as store:
+        return _identify(args, spec, fields, progress, store)
+
+
+def _identify(args, spec, fields, progress, store) -> int:
+    """Resample the bags into the store (flat memory), fit, print, write."""
     train = segments_from_bags(args.bags, fields, spec.dt_s, args.time_source,
-                               spec.max_gap_factor, progress=progress)
+                               spec.max_gap_factor, progress=progress, store=store)
     held_out = segments_from_bags(args.hold_out, fields, spec.dt_s, args.time_source,
-                                  spec.max_gap_factor, progress=progress) \
+                                  spec.max_gap_factor, progress=progress, store=store) \
         if args.hold_out else []
     for segment in held_out:
         segment.held_out = True

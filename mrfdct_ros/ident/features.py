@@ -8,6 +8,7 @@ delay-embedded model keeps a plain (A, B, C, D) form. Snapshot pairs never strad
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,10 +17,11 @@ from mrfdct_ros.ident.errors import IdentificationError
 from mrfdct_ros.ident.signals import Segment, check_finite, derivative, savgol_window
 from mrfdct_ros.ident.spec import ModelSpec
 
-__all__ = ['Features', 'compute_features', 'feature_names', 'features_at', 'lagged_features',
-           'lags',
-           'n_regimes', 'regimes',
-           'snapshot_matrices', 'state_at', 'state_names']
+__all__ = ['BLOCK_PAIRS', 'Features', 'compute_features', 'feature_blocks', 'feature_names',
+           'feature_offset', 'features_at', 'lagged_features', 'lags', 'n_regimes', 'pair_count',
+           'pair_indices', 'regimes', 'snapshot_matrices', 'state_at', 'state_names']
+
+BLOCK_PAIRS = 65536  # snapshot pairs per block: bounds the working memory of a long segment
 
 _ORDER_PREFIX = {0: '', 1: 'd/dt ', 2: 'd2/dt2 ', 3: 'd3/dt3 '}
 
@@ -81,9 +83,46 @@ def compute_features(segment: Segment, spec: ModelSpec) -> Features:
     f = np.vstack(_rows(spec, deriv, np.ones(n)))
     y = np.vstack([segment.channel(s) for s in spec.states])
     regime = regimes(spec, deriv) if spec.structure == 'local_bank' else np.zeros(n, int)
-    start = window - 1 if spec.derivative.causal and max(
-        max(i.derivatives) for i in spec.inputs) > 0 else 0
+    start = feature_offset(spec, segment.dt_s)
     return Features(segment.name, y[:, start:], f[:, start:], regime[start:], start)
+
+
+def feature_offset(spec: ModelSpec, dt_s: float) -> int:
+    """Samples at the start of a segment without features (causal derivatives need a window)."""
+    if not spec.derivative.causal or max(max(i.derivatives) for i in spec.inputs) == 0:
+        return 0
+    return savgol_window(spec.derivative.window_s, dt_s, spec.derivative.polyorder) - 1
+
+
+def pair_count(spec: ModelSpec, segment) -> int:
+    """Snapshot pairs a segment of this length gives."""
+    return max(len(segment) - feature_offset(spec, segment.dt_s) - 1 - lags(spec), 0)
+
+
+def feature_blocks(segment, spec: ModelSpec, block_pairs: int = BLOCK_PAIRS
+                   ) -> Iterator[tuple[Features, int, int]]:
+    """Features of a segment a block of snapshot pairs at a time: (features, a, b).
+
+    segment is a Segment or anything with len(), dt_s, name and slice(start, stop) (e.g. a
+    StoredSegment). The features are columns [a - lags, b + 1) of the whole segment's, so
+    snapshot_matrices of them are the pairs k in [a, b). Each block is computed from a slice
+    with a derivative window of margin on both sides, so its values are those of
+    compute_features on the whole segment. At least one block comes, so that bad data is
+    always reported.
+    """
+    window = savgol_window(spec.derivative.window_s, segment.dt_s, spec.derivative.polyorder)
+    offset, history, n = feature_offset(spec, segment.dt_s), lags(spec), len(segment)
+    n_features = n - offset
+    stop = max(n_features - 1, history)
+    bounds = [(a, min(a + block_pairs, stop)) for a in range(history, stop, block_pairs)]
+    for a, b in bounds or [(history, history)]:
+        first, last = a - history, min(b + 1, max(n_features, 0))
+        lo = max(first + offset - window, 0)
+        part = compute_features(segment.slice(lo, min(last + offset + window, n)), spec)
+        c0 = first + offset - lo - part.start
+        c1 = c0 + max(last - first, 0)
+        yield (Features(segment.name, part.y[:, c0:c1], part.f[:, c0:c1],
+                        part.regime[c0:c1], first + offset), a, b)
 
 
 def features_at(spec: ModelSpec, values: dict[str, tuple[float, ...]]) -> tuple[np.ndarray, int]:
@@ -167,8 +206,11 @@ def snapshot_matrices(features: Features, spec: ModelSpec, regime: int | None = 
     X' holds only the newest output block y_{k+1}; the delay rows of the state follow from
     the shift structure. With regime set, only pairs starting in that regime are returned.
     """
-    n = features.y.shape[1]
-    k = np.arange(lags(spec), n - 1)
-    if regime is not None:
-        k = k[features.regime[k] == regime]
+    k = pair_indices(features, spec, regime)
     return state_at(features, spec, k), features.y[:, k + 1], features.f[:, k]
+
+
+def pair_indices(features: Features, spec: ModelSpec, regime: int | None = None) -> np.ndarray:
+    """Column k of each snapshot pair (k, k+1), only those starting in regime if it is set."""
+    k = np.arange(lags(spec), features.y.shape[1] - 1)
+    return k if regime is None else k[features.regime[k] == regime]

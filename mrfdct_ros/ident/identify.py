@@ -11,14 +11,11 @@ import numpy as np
 from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.dmdc import GramAccumulator, IllConditionedWarning, exact_dmdc
 from mrfdct_ros.ident.errors import IdentificationError
+from mrfdct_ros.ident.metrics import RunningMoments
 from mrfdct_ros.ident.model import LinearModel, assemble_state_space
-from mrfdct_ros.ident.signals import Segment
 from mrfdct_ros.ident.spec import ModelSpec
 
 __all__ = ['fit_model', 'inverse_spec']
-
-CHUNK = 200_000  # snapshot columns per Gram update: bounds the working memory
-
 
 def inverse_spec(forward: ModelSpec, name: str | None = None) -> ModelSpec:
     """The inverse of a forward spec: states = the input channels, inputs = the states.
@@ -44,20 +41,26 @@ def inverse_spec(forward: ModelSpec, name: str | None = None) -> ModelSpec:
     return ModelSpec.from_dict(data)
 
 
-def _fill_lifted_scales(spec: ModelSpec, segments: list[Segment]) -> ModelSpec:
+def _fill_lifted_scales(spec: ModelSpec, segments: list, block: int) -> ModelSpec:
     """Fix the lifted observables' scales from the training data (stored in the model)."""
     if spec.structure != 'lifted':
         return spec
     spec = copy.deepcopy(spec)
     for i in spec.inputs:
-        values = np.concatenate([s.channel(i.channel) for s in segments])
-        spec.lifted.scale.setdefault(i.channel, float(np.max(np.abs(values))) or 1.0)
-        rates = np.concatenate([np.diff(s.channel(i.channel)) / s.dt_s for s in segments])
-        spec.lifted.rate_scale.setdefault(i.channel, float(np.std(rates)) or 1.0)
+        peak, rates = 0.0, RunningMoments()
+        for segment in segments:
+            for lo in range(0, max(len(segment) - 1, 1), block):
+                # one sample of overlap so that no difference is lost between blocks
+                values = segment.slice(lo, lo + block + 1).channel(i.channel)
+                peak = max(peak, float(np.max(np.abs(values), initial=0.0)))
+                rates.add(np.diff(values) / segment.dt_s)
+        spec.lifted.scale.setdefault(i.channel, peak or 1.0)
+        spread = float(np.sqrt(rates.variance[0])) if rates.count else 0.0
+        spec.lifted.rate_scale.setdefault(i.channel, spread or 1.0)
     return spec
 
 
-def _check_segments(spec: ModelSpec, segments: list[Segment], role: str) -> None:
+def _check_segments(spec: ModelSpec, segments: list, role: str) -> None:
     for segment in segments:
         if abs(segment.dt_s - spec.dt_s) > 1e-9 * spec.dt_s:
             raise IdentificationError(
@@ -65,67 +68,109 @@ def _check_segments(spec: ModelSpec, segments: list[Segment], role: str) -> None
                 f"spec's dt_s {spec.dt_s} s")
 
 
-def _solve(spec: ModelSpec, feature_sets: list[feat.Features], regime: int | None):
-    n_state = len(feat.state_names(spec))
-    q = len(feat.feature_names(spec))
-    n_y = len(spec.states)
-    options = dict(rank_omega=spec.rank_omega, rank_output=spec.rank_output,
-                   energy_omega=spec.energy_omega, energy_output=spec.energy_output)
-    if spec.solver == 'streaming':
-        gram = GramAccumulator(n_state, q, n_y)
-        for features in feature_sets:
-            x, xp, u = feat.snapshot_matrices(features, spec, regime)
-            for lo in range(0, x.shape[1], CHUNK):
-                gram.add(x[:, lo:lo + CHUNK], xp[:, lo:lo + CHUNK], u[:, lo:lo + CHUNK])
-        return gram.solve(**options), gram.count
-    parts = [feat.snapshot_matrices(f, spec, regime) for f in feature_sets]
-    x, xp, u = (np.hstack([p[i] for p in parts]) for i in range(3))
-    return exact_dmdc(x, xp, u, **options), x.shape[1]
+class _Regression:
+    """What the fit needs from the training data, gathered block by block.
+
+    The streaming solver keeps one GramAccumulator per regime (their sum is the global
+    one), so memory does not grow with the data; the SVD solver keeps every snapshot.
+    Feature ranges are kept for the excitation check.
+    """
+
+    def __init__(self, spec: ModelSpec):
+        self.spec = spec
+        self.sizes = (len(feat.state_names(spec)), len(feat.feature_names(spec)),
+                      len(spec.states))
+        self.grams = [GramAccumulator(*self.sizes) for _ in range(feat.n_regimes(spec))]
+        self.snapshots: list[tuple[np.ndarray, ...]] = []
+        q = self.sizes[1]
+        self.low, self.high, self.first = np.full(q, np.inf), np.full(q, -np.inf), None
+
+    def add(self, features: feat.Features) -> None:
+        if features.f.shape[1]:
+            self.low = np.minimum(self.low, features.f.min(axis=1))
+            self.high = np.maximum(self.high, features.f.max(axis=1))
+            if self.first is None:
+                self.first = features.f[:, 0].copy()
+        x, xp, u = feat.snapshot_matrices(features, self.spec)
+        regime = features.regime[feat.pair_indices(features, self.spec)]
+        if self.spec.solver != 'streaming':
+            self.snapshots.append((x, xp, u, regime))
+            return
+        if len(self.grams) == 1:
+            self.grams[0].add(x, xp, u)
+            return
+        for index, gram in enumerate(self.grams):
+            mask = regime == index
+            gram.add(x[:, mask], xp[:, mask], u[:, mask])
+
+    def check_excitation(self) -> None:
+        names = feat.feature_names(self.spec)
+        for j, name in enumerate(names):
+            size = max(1.0, abs(self.low[j]), abs(self.high[j]))
+            if name != '1' and self.high[j] - self.low[j] <= 1e-12 * size:
+                raise IdentificationError(
+                    f'model spec {self.spec.name!r}: input {name!r} never varies in the '
+                    f'training data (constant {self.first[j]:.6g}); DMDc cannot identify '
+                    'its effect')
+
+    def solve(self, regime: int | None):
+        """(DmdcResult, pairs used) for one regime, or for all the data."""
+        spec = self.spec
+        options = dict(rank_omega=spec.rank_omega, rank_output=spec.rank_output,
+                       energy_omega=spec.energy_omega, energy_output=spec.energy_output)
+        if spec.solver == 'streaming':
+            if regime is not None:
+                gram = self.grams[regime]
+            else:
+                gram = GramAccumulator(*self.sizes)
+                for part in self.grams:
+                    gram.merge(part)
+            return gram.solve(**options), gram.count
+        masks = [slice(None) if regime is None else r == regime for *_, r in self.snapshots]
+        x, xp, u = (np.hstack([p[i][:, m] for p, m in zip(self.snapshots, masks, strict=True)])
+                    for i in range(3))
+        return exact_dmdc(x, xp, u, **options), x.shape[1]
 
 
-def _check_excitation(spec: ModelSpec, feature_sets: list[feat.Features]) -> None:
-    names = feat.feature_names(spec)
-    f = np.hstack([fs.f for fs in feature_sets])
-    spread = np.ptp(f, axis=1)
-    for name, value, row in zip(names, spread, f, strict=True):
-        if name != '1' and value <= 1e-12 * max(1.0, float(np.max(np.abs(row)))):
-            raise IdentificationError(
-                f'model spec {spec.name!r}: input {name!r} never varies in the training data '
-                f'(constant {row[0]:.6g}); DMDc cannot identify its effect')
-
-
-def fit_model(spec: ModelSpec, train: list[Segment], validate: list[Segment] = (),
-              provenance: dict | None = None, model_id: str | None = None) -> LinearModel:
+def fit_model(spec: ModelSpec, train: list, validate: list = (),
+              provenance: dict | None = None, model_id: str | None = None,
+              block_pairs: int = feat.BLOCK_PAIRS) -> LinearModel:
     """Identify a model of the spec's structure from training segments.
 
-    Metrics are computed on every training and validation segment in free run. Refuses
-    (IdentificationError) too little data, rank settings the data cannot support, NaN/inf,
-    constant inputs and (unless spec.allow_unstable) a spectral radius >= 1.
+    Segments may be Segments or StoredSegments of any length: the data are read, turned
+    into features and accumulated block_pairs snapshot pairs at a time, so with the
+    streaming solver (the default) memory does not grow with the data. Metrics are computed
+    on every training and validation segment in free run. Refuses (IdentificationError) too
+    little data, rank settings the data cannot support, NaN/inf, constant inputs and
+    (unless spec.allow_unstable) a spectral radius >= 1.
     """
     if not train:
         raise IdentificationError(f'model spec {spec.name!r}: no training segments')
     _check_segments(spec, train, 'training')
     _check_segments(spec, validate, 'validation')
-    spec = _fill_lifted_scales(spec, train)
-    feature_sets = [feat.compute_features(s, spec) for s in train]
+    spec = _fill_lifted_scales(spec, train, block_pairs)
     n_regressors = len(feat.state_names(spec)) + len(feat.feature_names(spec))
     needed = spec.min_samples_per_regressor * n_regressors
-    pairs = sum(max(fs.y.shape[1] - 1 - feat.lags(spec), 0) for fs in feature_sets)
+    regression = _Regression(spec)
+    for segment in train:
+        for features, _, _ in feat.feature_blocks(segment, spec, block_pairs):
+            regression.add(features)
+    pairs = sum(feat.pair_count(spec, s) for s in train)
     if pairs < needed:
         raise IdentificationError(
             f'model spec {spec.name!r}: {pairs} snapshot pairs in {len(train)} training '
             f'segment(s); {n_regressors} regressors need at least {needed}')
-    _check_excitation(spec, feature_sets)
+    regression.check_excitation()
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter('always', IllConditionedWarning)
-        result, _ = _solve(spec, feature_sets, None)
+        result, _ = regression.solve(None)
         a, b, c, d = assemble_state_space(result.a, result.b, spec)
         bank, notes = [], []
         if spec.structure == 'local_bank':
             for regime in range(feat.n_regimes(spec)):
                 try:
-                    local, count = _solve(spec, feature_sets, regime)
+                    local, count = regression.solve(regime)
                     local_a, local_b, _, _ = assemble_state_space(local.a, local.b, spec)
                     bank.append((local_a, local_b))
                     notes.append(f'regime {regime}: {count} pairs')
@@ -144,5 +189,5 @@ def fit_model(spec: ModelSpec, train: list[Segment], validate: list[Segment] = (
         raise IdentificationError(
             f'model spec {spec.name!r}: identified model is not stable (spectral radius '
             f'{radius:.6f} >= 1); set allow_unstable to keep it')
-    model.fits = [model.evaluate(s) for s in list(train) + list(validate)]
+    model.fits = [model.evaluate(s, block_pairs) for s in list(train) + list(validate)]
     return model

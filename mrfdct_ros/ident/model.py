@@ -17,12 +17,13 @@ from scipy.signal import lfilter
 
 from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.errors import IdentificationError
-from mrfdct_ros.ident.metrics import fit_metrics, nrmse_fit_percent
+from mrfdct_ros.ident.metrics import FitAccumulator
 from mrfdct_ros.ident.signals import Segment
 from mrfdct_ros.ident.spec import ModelSpec
 from mrfdct_ros.paths import write_text_atomic
 
-__all__ = ['FILE_FORMAT', 'LinearModel', 'assemble_state_space', 'simulate_linear']
+__all__ = ['FILE_FORMAT', 'LinearModel', 'assemble_state_space', 'modal_form',
+           'simulate_linear']
 
 FILE_FORMAT = 'mrfdct_ros/model/v1'
 MODAL_CONDITION_LIMIT = 1e6
@@ -52,11 +53,21 @@ def assemble_state_space(a_top: np.ndarray, b_top: np.ndarray, spec: ModelSpec):
     return a, b, c, np.zeros((n_y, q))
 
 
-def simulate_linear(a: np.ndarray, b: np.ndarray, f: np.ndarray, x0: np.ndarray) -> np.ndarray:
+def modal_form(a: np.ndarray):
+    """(eigenvalues, W, W^-1) of A = W diag(eigenvalues) W^-1, or None if W is ill-conditioned."""
+    eigenvalues, w = np.linalg.eig(a)
+    if np.linalg.cond(w) >= MODAL_CONDITION_LIMIT:
+        return None
+    return eigenvalues, w, np.linalg.inv(w)
+
+
+def simulate_linear(a: np.ndarray, b: np.ndarray, f: np.ndarray, x0: np.ndarray,
+                    modal=False) -> np.ndarray:
     """States x_0..x_{N-1} of x[k+1] = A x[k] + B f[k] from x_0 (f: q x N, last column unused).
 
     Diagonalises A and runs each mode as a first-order recursion through scipy's lfilter, so
     the sample loop runs in C; a defective or badly conditioned A falls back to a Python loop.
+    modal: modal_form(a) if the caller has it (a switched model simulates many short runs).
     """
     n, steps = a.shape[0], f.shape[1]
     forcing = b @ f[:, :-1] if steps > 1 else np.zeros((n, 0))
@@ -64,9 +75,9 @@ def simulate_linear(a: np.ndarray, b: np.ndarray, f: np.ndarray, x0: np.ndarray)
     out[:, 0] = x0
     if steps == 1:
         return out
-    eigenvalues, w = np.linalg.eig(a)
-    if np.linalg.cond(w) < MODAL_CONDITION_LIMIT:
-        w_inv = np.linalg.inv(w)
+    modal = modal_form(a) if modal is False else modal
+    if modal is not None:
+        eigenvalues, w, w_inv = modal
         z0 = w_inv @ x0
         modal_forcing = w_inv @ forcing
         z = np.empty((n, steps - 1), dtype=complex)
@@ -99,6 +110,7 @@ class LinearModel:
     bank_notes: list[str] = field(default_factory=list)
     fits: list[dict] = field(default_factory=list)
     provenance: dict = field(default_factory=dict)
+    _modal_forms: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     @property
     def dt_s(self) -> float:
@@ -140,47 +152,78 @@ class LinearModel:
 
     def simulate(self, f: np.ndarray, x0: np.ndarray, regime: np.ndarray | None = None):
         """Free-run outputs (n_y x N) from state x0 with features f (q x N)."""
+        return self.c @ self.simulate_states(f, x0, regime)
+
+    def simulate_states(self, f: np.ndarray, x0: np.ndarray,
+                        regime: np.ndarray | None = None) -> np.ndarray:
+        """Free-run states x_0..x_{N-1} from state x0 with features f (q x N)."""
         if not self.bank:
-            return self.c @ simulate_linear(self.a, self.b, f, x0)
+            return simulate_linear(self.a, self.b, f, x0)
         regime = np.zeros(f.shape[1], int) if regime is None else regime
         # Constant-regime runs are simulated whole; the state carries over at each switch.
         switches = np.flatnonzero(np.diff(regime)) + 1
         states = np.empty((self.a.shape[0], f.shape[1]))
         x = x0
+        if [id(a) for a, _ in self.bank] != [id(a) for a, _ in self._modal_forms]:
+            self._modal_forms = [(a, modal_form(a)) for a, _ in self.bank]
         for lo, hi in zip(np.r_[0, switches], np.r_[switches, f.shape[1]], strict=True):
             a, b = self.bank[regime[lo]]
             # include the next column so the run's last step lands on hi
-            run = simulate_linear(a, b, f[:, lo:min(hi + 1, f.shape[1])], x)
+            run = simulate_linear(a, b, f[:, lo:min(hi + 1, f.shape[1])], x,
+                                  self._modal_forms[regime[lo]][1])
             states[:, lo:hi] = run[:, :hi - lo]
             x = run[:, -1] if hi < f.shape[1] else x
-        return self.c @ states
+        return states
 
-    def free_run(self, segment: Segment) -> tuple[np.ndarray, np.ndarray]:
+    def _blocks(self, segment, block_pairs: int = feat.BLOCK_PAIRS):
+        """(y, free-run y_hat, y_next, one-step y_next_hat) of a segment, block by block.
+
+        The free run starts from the measured state at the first sample with a full history
+        and carries its state from block to block, so the blocks join into one free run.
+        """
+        start, state = feat.lags(self.spec), None
+        for features, _, _ in feat.feature_blocks(segment, self.spec, block_pairs):
+            f, regime = features.f[:, start:], features.regime[start:]
+            first = 0 if state is None else 1  # later blocks repeat the previous last column
+            if state is None:
+                state = self.initial_state(features)
+            states = self.simulate_states(f, state, regime)
+            state = states[:, -1] if states.shape[1] else state
+            x, xp, u = feat.snapshot_matrices(features, self.spec)
+            k = feat.pair_indices(features, self.spec)
+            prediction = np.empty_like(xp)
+            for j in range(max(len(self.bank), 1)):
+                a, b = self.matrices(j)
+                mask = features.regime[k] == j if self.bank else slice(None)
+                prediction[:, mask] = self.c @ (a @ x[:, mask] + b @ u[:, mask])
+            yield features.y[:, start + first:], (self.c @ states)[:, first:], xp, prediction
+
+    def free_run(self, segment) -> tuple[np.ndarray, np.ndarray]:
         """(measured, simulated) outputs over a segment, from its measured initial state."""
-        features = self.features(segment)
-        start = feat.lags(self.spec)
-        y_hat = self.simulate(features.f[:, start:], self.initial_state(features),
-                              features.regime[start:])
-        return features.y[:, start:], y_hat
+        parts = list(self._blocks(segment))
+        return (np.hstack([p[0] for p in parts]), np.hstack([p[1] for p in parts]))
 
-    def one_step(self, segment: Segment) -> tuple[np.ndarray, np.ndarray]:
+    def free_run_blocks(self, segment, block_pairs: int = feat.BLOCK_PAIRS):
+        """free_run a block at a time: (measured, simulated) pieces that join into it."""
+        for y, y_hat, _, _ in self._blocks(segment, block_pairs):
+            yield y, y_hat
+
+    def one_step(self, segment) -> tuple[np.ndarray, np.ndarray]:
         """(measured, one-step-ahead predicted) outputs over a segment."""
-        features = self.features(segment)
-        x, xp, u = feat.snapshot_matrices(features, self.spec)
-        k = np.arange(feat.lags(self.spec), features.y.shape[1] - 1)
-        prediction = np.empty_like(xp)
-        for j in range(max(len(self.bank), 1)):
-            a, b = self.matrices(j)
-            mask = features.regime[k] == j if self.bank else slice(None)
-            prediction[:, mask] = (self.c @ (a @ x[:, mask] + b @ u[:, mask]))
-        return xp, prediction
+        parts = list(self._blocks(segment))
+        return (np.hstack([p[2] for p in parts]), np.hstack([p[3] for p in parts]))
 
-    def evaluate(self, segment: Segment) -> dict:
-        """Free-run metrics (and one-step fit, for reference) on one segment."""
-        y, y_hat = self.free_run(segment)
-        metrics = fit_metrics(y, y_hat)
-        y1, y1_hat = self.one_step(segment)
-        metrics['one_step_fit_percent'] = nrmse_fit_percent(y1, y1_hat)
+    def evaluate(self, segment, block_pairs: int = feat.BLOCK_PAIRS) -> dict:
+        """Free-run metrics (and one-step fit, for reference) on one segment.
+
+        segment may be a StoredSegment of any length: it is read a block at a time.
+        """
+        free, one_step = FitAccumulator(), FitAccumulator()
+        for y, y_hat, y_next, y_next_hat in self._blocks(segment, block_pairs):
+            free.add(y, y_hat)
+            one_step.add(y_next, y_next_hat)
+        metrics = free.result()
+        metrics['one_step_fit_percent'] = one_step.fit_percent
         metrics['segment'] = segment.name
         metrics['held_out'] = bool(segment.held_out)
         return metrics

@@ -22,6 +22,7 @@ class Segment:
     t0_s: float = 0.0
     held_out: bool = False
     meta: dict = field(default_factory=dict)
+    first_index: int = 0   # index of sample 0 in the segment this one was sliced from
 
     def __post_init__(self):
         lengths = {k: len(v) for k, v in self.channels.items()}
@@ -43,9 +44,11 @@ class Segment:
 
     def slice(self, start: int, stop: int, name: str | None = None) -> Segment:
         """Return samples [start, stop) as a new segment."""
+        start, stop, _ = slice(start, stop).indices(len(self))
         return Segment(name or self.name, self.dt_s,
                        {k: v[start:stop] for k, v in self.channels.items()},
-                       self.t0_s + start * self.dt_s, self.held_out, dict(self.meta))
+                       self.t0_s + start * self.dt_s, self.held_out, dict(self.meta),
+                       self.first_index + start)
 
 
 def check_finite(segment: Segment, names) -> None:
@@ -56,8 +59,8 @@ def check_finite(segment: Segment, names) -> None:
         if bad.size:
             t_bad = segment.t0_s + bad[0] * segment.dt_s
             raise IdentificationError(
-                f'segment {segment.name}: channel {name!r} has {bad.size} non-finite '
-                f'sample(s), first at index {bad[0]} (t = {t_bad:.6g} s)')
+                f'segment {segment.name}: channel {name!r} has a non-finite sample at index '
+                f'{segment.first_index + bad[0]} (t = {t_bad:.6g} s)')
 
 
 def resample_uniform(name: str, t_s: np.ndarray, channels: dict[str, np.ndarray], dt_s: float,

@@ -30,6 +30,7 @@ from mrfdct_ros.bags.writer import BagWriter
 from mrfdct_ros.ident import IdentificationError, ModelSpec, fit_model
 from mrfdct_ros.ident.model_msg import model_to_msg
 from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.ident.store import SegmentStore
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
     declare_parameters,
@@ -130,37 +131,14 @@ class DmdcIdentifierNode(Node):
             fields.update(request.get('fields', {}))
             time_source = request.get('time_source', 'header')
             feedback('reading', 0.1)
-            train = segments_from_bags([Path(p) for p in goal.bag_paths], fields, spec.dt_s,
-                                       time_source, spec.max_gap_factor, progress=reading)
-            hold_out = [Path(p) for p in request.get('hold_out', [])]
-            validate = segments_from_bags(hold_out, fields, spec.dt_s, time_source,
-                                          spec.max_gap_factor, progress=reading) \
-                if hold_out else []
-            for segment in validate:
-                segment.held_out = True
-            if goal_handle.is_cancel_requested:
+            with SegmentStore() as store:
+                outcome = self._fit(goal_handle, spec, request, fields, time_source, store,
+                                    reading, feedback)
+            if isinstance(outcome, str):
                 goal_handle.canceled()
-                result.message = 'cancelled before fitting'
+                result.message = outcome
                 return result
-            feedback('fitting', 0.5)
-            with warnings.catch_warnings():
-                warnings.simplefilter('ignore')
-                model = fit_model(spec, train, validate, provenance={
-                    'source_bags': list(goal.bag_paths) + [str(p) for p in hold_out],
-                    'source_topics': [f'{c}={p}' for c, p in fields.items()],
-                    'window_start_s': min(s.t0_s for s in train),
-                    'window_end_s': max(s.t0_s + len(s) * s.dt_s for s in train)})
-            feedback('validating', 0.8)
-            low = [f for f in model.fits if f['held_out'] and
-                   f['fit_percent'] < self.values['min_fit_percent']]
-            if low:
-                raise IdentificationError(
-                    f"held-out fit {low[0]['fit_percent']:.2f} % on {low[0]['segment']} is "
-                    f"below min_fit_percent {self.values['min_fit_percent']}")
-            if goal_handle.is_cancel_requested:
-                goal_handle.canceled()
-                result.message = 'cancelled before writing'
-                return result
+            model = outcome
             feedback('writing', 0.9)
             directory = Path(goal.output_directory or self.values['model_directory'])
             path = model.save(directory / f'{model.model_id}.yaml')
@@ -179,6 +157,40 @@ class DmdcIdentifierNode(Node):
             [message]
         self.get_logger().info(f'{result.message} -> {path}')
         return result
+
+    def _fit(self, goal_handle, spec, request, fields, time_source, store, reading, feedback):
+        """Resample the bags into the store, fit and validate: the model, or why not."""
+        goal = goal_handle.request
+        train = segments_from_bags([Path(p) for p in goal.bag_paths], fields, spec.dt_s,
+                                   time_source, spec.max_gap_factor, progress=reading,
+                                   store=store)
+        hold_out = [Path(p) for p in request.get('hold_out', [])]
+        validate = segments_from_bags(hold_out, fields, spec.dt_s, time_source,
+                                      spec.max_gap_factor, progress=reading,
+                                      store=store) \
+            if hold_out else []
+        for segment in validate:
+            segment.held_out = True
+        if goal_handle.is_cancel_requested:
+            return 'cancelled before fitting'
+        feedback('fitting', 0.5)
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore')
+            model = fit_model(spec, train, validate, provenance={
+                'source_bags': list(goal.bag_paths) + [str(p) for p in hold_out],
+                'source_topics': [f'{c}={p}' for c, p in fields.items()],
+                'window_start_s': min(s.t0_s for s in train),
+                'window_end_s': max(s.t0_s + len(s) * s.dt_s for s in train)})
+        feedback('validating', 0.8)
+        low = [f for f in model.fits if f['held_out'] and
+               f['fit_percent'] < self.values['min_fit_percent']]
+        if low:
+            raise IdentificationError(
+                f"held-out fit {low[0]['fit_percent']:.2f} % on {low[0]['segment']} is "
+                f"below min_fit_percent {self.values['min_fit_percent']}")
+        if goal_handle.is_cancel_requested:
+            return 'cancelled before writing'
+        return model
 
     # --- capture -------------------------------------------------------------------------
 

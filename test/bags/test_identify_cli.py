@@ -43,7 +43,8 @@ def run(*args):
 def test_identifies_from_bags_and_writes_model_and_plot(bags, tmp_path):
     out = tmp_path / 'gear1.yaml'
     result = run(bags / 'gear1_excitation', '--spec', 'gear1_forward_best', '--hold-out',
-                 bags / 'gear1_sine_1hz', '-o', out, '--plot', tmp_path / 'fit.png')
+                 bags / 'gear1_sine_1hz', '-o', out, '--plot', tmp_path / 'fit.png',
+                 '--work-dir', tmp_path)
     assert result.returncode == 0, result.stderr
     assert 'spectral radius' in result.stdout and 'gear1_sine_1hz' in result.stdout
     model = LinearModel.load(out)
@@ -63,10 +64,13 @@ def test_identifies_from_bags_and_writes_model_and_plot(bags, tmp_path):
 ])
 def test_failures_exit_1_with_one_line_and_write_nothing(bags, tmp_path, extra, message):
     extra = [str(a).replace('BAGS', str(bags)) for a in extra]
-    result = run(bags / 'gear1_excitation', *extra, '-o', tmp_path / 'model.yaml')
+    work = tmp_path / 'work'
+    work.mkdir()
+    result = run(bags / 'gear1_excitation', *extra, '-o', tmp_path / 'model.yaml',
+                 '--work-dir', work)
     assert result.returncode == 1
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
-    assert list(tmp_path.iterdir()) == []
+    assert list(tmp_path.iterdir()) == [work] and list(work.iterdir()) == []
 
 
 def test_help_explains_the_field_mapping():

@@ -8,6 +8,7 @@ from mrfdct_ros.bags import make_typestore
 from mrfdct_ros.bags.reader import BagError, FieldPath, read_series, segments_from_bags
 from mrfdct_ros.bags.writer import BagWriter
 from mrfdct_ros.ident import ModelSpec, Segment, fit_model
+from mrfdct_ros.ident.store import SegmentStore
 from mrfdct_ros.plant import BenchPlant
 
 DT = 0.001
@@ -58,6 +59,34 @@ def test_round_trip_identifies_the_same_model_as_the_data_itself(tmp_path):
     # a bare .mcap file reads the same
     (mcap,) = (tmp_path / 'run').glob('*.mcap')
     assert len(segments_from_bags(mcap, fields, DT)[0]) == 20_000
+
+
+def test_stored_segments_equal_the_in_memory_ones(tmp_path):
+    """Two topics at different rates with gaps: resampled into a store, read back the same."""
+    with BagWriter(tmp_path / 'two') as bag:
+        for k in range(30_000):
+            if 9000 <= k < 9050:
+                continue
+            t = 5.0 + k * DT
+            bag.write('/bench/measurement', 'mrfdct_interfaces/msg/BenchMeasurement',
+                      int(t * 1e9), measurement(k, t, np.sin(t), np.cos(3 * t)))
+            if k % 2 == 0 and not 20_000 <= k < 20_100:
+                bag.write('/cmd', 'std_msgs/msg/Float64', int(t * 1e9) + 300_000,
+                          T['std_msgs/msg/Float64'](data=t**2))
+    fields = {'i': '/bench/measurement:clutch1_current_a', 'y': '/bench/measurement:'
+              'output_torque_nm', 'u': '/cmd:data'}
+    in_memory = segments_from_bags(tmp_path / 'two', fields, DT, time_source='log')
+    with SegmentStore(tmp_path) as store:
+        stored = segments_from_bags(tmp_path / 'two', fields, DT, time_source='log',
+                                    store=store)
+        assert [s.name for s in stored] == [s.name for s in in_memory] == \
+            ['two#0', 'two#1', 'two#2']
+        for a, b in zip(stored, in_memory, strict=True):
+            assert a.t0_s == b.t0_s and len(a) == len(b) > 5000
+            loaded = a.load()
+            for channel in fields:
+                assert np.array_equal(loaded.channels[channel], b.channels[channel])
+            assert a.slice(100, 200).t0_s == pytest.approx(b.t0_s + 0.1)
 
 
 def test_repeated_stamps_keep_the_first_sample(tmp_path):
@@ -132,5 +161,5 @@ def test_nan_and_non_monotonic_stamps_are_named(tmp_path):
     fields = {'i': '/m:clutch1_current_a'}
     with pytest.raises(BagError, match='timestamps go backwards at message 3'):
         segments_from_bags(tmp_path / 'bad', fields, DT)
-    with pytest.raises(BagError, match=r'1 non-finite value\(s\), first at t = 0\.003000'):
+    with pytest.raises(BagError, match=r'non-finite value at t = 0\.003000 s \(message 4\)'):
         segments_from_bags(tmp_path / 'bad', {'t': '/m:output_torque_nm'}, DT)

@@ -30,8 +30,8 @@ def test_nan_in_the_data_names_channel_and_index():
     segment = excitation()
     segment.channels['torque_nm'][1234] = np.nan
     with pytest.raises(IdentificationError,
-                       match=r"segment exc: channel 'torque_nm' has 1 non-finite sample\(s\), "
-                             r'first at index 1234'):
+                       match=r"segment exc: channel 'torque_nm' has a non-finite sample at "
+                             r'index 1234 \(t = 1\.234 s\)'):
         fit_model(ModelSpec(**SPEC), [segment])
 
 
