@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.highlevel import AnyReader
 
+from mrfdct_ros.bags import mcap_chunks
 from mrfdct_ros.bags.errors import BagError
 from mrfdct_ros.bags.fast import decode_fields, dotted
 from mrfdct_ros.bags.grid import UniformGrid
@@ -115,19 +116,24 @@ def iter_series(bag: str | Path, fields: dict[str, str], time_source: str = 'hea
         total = sum(c.msgcount for c in connections)
         decoder = _TopicDecoder(path, reader, parsed, time_source, fast)
         read = 0
-        messages = reader.messages(connections=connections)
-        while True:
-            try:
-                connection, timestamp, raw = next(messages)
-            except StopIteration:
-                break
-            except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
-                raise BagError(f'{path}: cannot read messages ({exc})') from None
-            if decoder.add(connection, timestamp, raw):
-                yield from _decoded(path, decoder, connection)
-            read += 1
-            if progress is not None and read % CHUNK_MESSAGES == 0:
-                progress(read, total)
+        chunks = mcap_chunks.plan(mcap_chunks.mcap_files(path) or [], wanted) if fast else None
+        if chunks is not None:
+            # Indexed MCAP: whole chunks at a time (see mcap_chunks), same order as rosbags.
+            for batch in _guarded(path, chunks.batches()):
+                connection = topics[batch.topic]
+                if decoder.add_batch(connection, batch.log_time_ns, batch.raws):
+                    yield from _decoded(path, decoder, connection)
+                before, read = read, read + len(batch.raws)
+                if progress is not None and read // CHUNK_MESSAGES > before // CHUNK_MESSAGES:
+                    progress(read, total)
+        else:
+            messages = reader.messages(connections=connections)
+            for connection, timestamp, raw in _guarded(path, messages):
+                if decoder.add(connection, timestamp, raw):
+                    yield from _decoded(path, decoder, connection)
+                read += 1
+                if progress is not None and read % CHUNK_MESSAGES == 0:
+                    progress(read, total)
         for connection in connections:
             yield from _decoded(path, decoder, connection)
         if progress is not None:
@@ -138,6 +144,17 @@ def iter_series(bag: str | Path, fields: dict[str, str], time_source: str = 'hea
         if not count:
             raise BagError(f'{path}: {parsed[channel].topic} has no messages '
                            f'(channel {channel})')
+
+
+def _guarded(path, items):
+    """The items of a bag reading iterator; its read errors become BagErrors naming the bag."""
+    while True:
+        try:
+            yield next(items)
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001  (truncated or corrupt data)
+            raise BagError(f'{path}: cannot read messages ({exc})') from None
 
 
 def _decoded(path, decoder, connection) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -182,6 +199,13 @@ class _TopicDecoder:
         raws.append(raw)
         stamps.append(timestamp)
         return len(raws) >= CHUNK_MESSAGES
+
+    def add_batch(self, connection, timestamps: np.ndarray, raws: list[bytes]) -> bool:
+        """Buffer messages of one topic; True when the topic's buffer is full."""
+        buffered, stamps = self.buffers[connection.topic]
+        buffered.extend(raws)
+        stamps.extend(timestamps.tolist())
+        return len(buffered) >= CHUNK_MESSAGES
 
     def flush(self, connection) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
         """Decode the buffered messages of connection's topic: (channel, t_s, values)."""

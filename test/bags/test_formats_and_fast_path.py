@@ -227,7 +227,8 @@ def test_progress_reaches_the_total_and_draws_a_bar_on_a_terminal(tmp_path, monk
     calls = []
     read_series(bag, {'cmd': '/cmd:data', 'z': '/wrench:wrench.torque.z'}, 'log',
                 progress=lambda read, total: calls.append((read, total)))
-    assert calls[-1] == (2 * N, 2 * N) and len(calls) >= 2 * N // 100
+    # Progress comes after every CHUNK_MESSAGES messages, or per MCAP chunk if those are larger.
+    assert calls[-1] == (2 * N, 2 * N) and len(calls) >= 3
     assert [r for r, _ in calls] == sorted(r for r, _ in calls)
 
     class Terminal(io.StringIO):
