@@ -4,8 +4,9 @@ Messages per second decoded by the vectorised path and by rosbags (one object pe
 side by side, and end-to-end seconds and peak memory for identifying a model from bags of
 1e5, 1e6 and 1e7 BenchMeasurement messages (one bag read resampled into a SegmentStore on
 disk, then features, DMDc Gram accumulation and free-run metrics a block at a time). Each
-run is its own process; peak memory is sampled above the resident size at its start, for
-the read alone (values kept in memory) and for the whole identification (flat).
+read and each identification is its own process; peak memory is sampled above the resident
+size at its start, for the read alone (values kept in memory) and for the whole
+identification (flat).
 
     .venv/bin/python bench/bench_bags.py [--sizes 1e5,1e6,1e7] [--out out/bench/bags.json]
 """
@@ -121,22 +122,29 @@ def decode_rates(n: int) -> dict:
             'rosbags_msgs_per_s': len(sample) / slow_s}
 
 
-def identify_one(bag: Path, n: int, fast: bool) -> dict:
-    """In this (fresh) process: read the bag alone, then identify from it end to end.
+def read_one(bag: Path, fast: bool) -> dict:
+    """In this (fresh) process: read the bag's two channels into memory, nothing else."""
+    from mrfdct_ros.bags.reader import read_series
 
-    Identification is what mrfdct-identify does: the bag is read once, resampled into a
-    SegmentStore on disk, and fitted and evaluated from there a block at a time.
+    started = time.perf_counter()
+    with PeakRss() as memory:
+        read_series(bag, FIELDS, fast=fast)
+    return {'read_s': time.perf_counter() - started,
+            'read_peak_rss_above_start_mb': memory.peak - memory.base}
+
+
+def identify_one(bag: Path, fast: bool) -> dict:
+    """In this (fresh) process: identify from the bag end to end, as mrfdct-identify does.
+
+    The bag is read once, resampled into a SegmentStore on disk, and fitted and evaluated
+    from there a block at a time.
     """
-    from mrfdct_ros.bags.reader import read_series, segments_from_bags
+    from mrfdct_ros.bags.reader import segments_from_bags
     from mrfdct_ros.ident import fit_model
     from mrfdct_ros.ident.spec import load_specs
     from mrfdct_ros.ident.store import SegmentStore
 
     spec = load_specs(REPO / 'config' / 'model_specs.yaml')['gear1_forward_paper']
-    started = time.perf_counter()
-    with PeakRss() as read_memory:
-        read_series(bag, FIELDS, fast=fast)
-    read_s = time.perf_counter() - started
     started = time.perf_counter()
     with PeakRss() as memory, SegmentStore(bag.parent) as store:
         segments = segments_from_bags([bag], FIELDS, spec.dt_s, fast=fast, store=store)
@@ -146,12 +154,8 @@ def identify_one(bag: Path, n: int, fast: bool) -> dict:
             warnings.simplefilter('ignore')
             model = fit_model(spec, segments)
     total_s = time.perf_counter() - started
-    return {'messages': n, 'path': 'fast' if fast else 'rosbags',
-            'bag_mb': sum(f.stat().st_size for f in bag.iterdir()) / 1e6,
-            'read_s': read_s, 'read_msgs_per_s': n / read_s, 'identify_s': total_s,
-            'read_and_resample_s': resampled_s, 'fit_and_metrics_s': total_s - resampled_s,
-            'store_mb': store_mb,
-            'read_peak_rss_above_start_mb': read_memory.peak - read_memory.base,
+    return {'identify_s': total_s, 'read_and_resample_s': resampled_s,
+            'fit_and_metrics_s': total_s - resampled_s, 'store_mb': store_mb,
             'peak_rss_above_start_mb': memory.peak - memory.base,
             'fit_percent': model.fits[0]['fit_percent']}
 
@@ -171,15 +175,15 @@ def main(argv=None):
     parser.add_argument('--rosbags-up-to', type=float, default=1e6,
                         help='largest size also identified through rosbags objects')
     parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'bags.json'))
-    parser.add_argument('--one', nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument('--one', nargs=3, help=argparse.SUPPRESS)  # mode bag fast|rosbags
     parser.add_argument('--write', nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.write:
         print(write_bag(Path(args.write[0]), int(float(args.write[1]))))
         return
     if args.one:
-        print(json.dumps(identify_one(Path(args.one[0]), int(float(args.one[1])),
-                                      args.one[2] == 'fast')))
+        mode, bag, fast = args.one[0], Path(args.one[1]), args.one[2] == 'fast'
+        print(json.dumps(read_one(bag, fast) if mode == 'read' else identify_one(bag, fast)))
         return
     (REPO / 'out').mkdir(exist_ok=True)
     rates = decode_rates(1_000_000)
@@ -194,10 +198,14 @@ def main(argv=None):
             for fast in (True, False):
                 if not fast and n > args.rosbags_up_to:
                     continue
-                out = subprocess.run([sys.executable, __file__, '--one', str(bag), str(n),
-                                      'fast' if fast else 'rosbags'], capture_output=True,
-                                     text=True, check=True)
-                row = json.loads(out.stdout.strip().splitlines()[-1])
+                row = {'messages': n, 'path': 'fast' if fast else 'rosbags',
+                       'bag_mb': sum(f.stat().st_size for f in bag.iterdir()) / 1e6}
+                for mode in ('read', 'identify'):  # each in a fresh process
+                    out = subprocess.run([sys.executable, __file__, '--one', mode, str(bag),
+                                          row['path']], capture_output=True, text=True,
+                                         check=True)
+                    row.update(json.loads(out.stdout.strip().splitlines()[-1]))
+                row['read_msgs_per_s'] = n / row['read_s']
                 rows.append(row)
                 _print(row)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
