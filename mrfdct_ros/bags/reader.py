@@ -159,7 +159,7 @@ def _guarded(path, items):
 
 def _decoded(path, decoder, connection) -> list[tuple[str, np.ndarray, np.ndarray]]:
     try:
-        return list(decoder.flush(connection))
+        return decoder.flush(connection)
     except BagError:
         raise
     except Exception as exc:  # noqa: BLE001  (corrupt message data)
@@ -207,11 +207,11 @@ class _TopicDecoder:
         stamps.extend(timestamps.tolist())
         return len(buffered) >= CHUNK_MESSAGES
 
-    def flush(self, connection) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+    def flush(self, connection) -> list[tuple[str, np.ndarray, np.ndarray]]:
         """Decode the buffered messages of connection's topic: (channel, t_s, values)."""
         raws, stamps = self.buffers[connection.topic]
         if not raws:
-            return
+            return []
         channels = self.by_topic[connection.topic]
         where = f'{self.path}: {connection.topic} ({connection.msgtype})'
         header = self.time_source == 'header'
@@ -236,7 +236,7 @@ class _TopicDecoder:
         stamps.clear()
         for channel, _ in channels:
             self.counts[channel] += len(t)
-            yield channel, t, decoded[channel]
+        return [(channel, t, decoded[channel]) for channel, _ in channels]
 
     def _objects(self, raws, connection, channels, where, header) -> dict[str, np.ndarray]:
         columns = {channel: [] for channel, _ in channels}
@@ -275,28 +275,36 @@ def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: s
     for bag in [bags] if isinstance(bags, (str, Path)) else bags:
         labels = {c: f'{bag}: channel {c} ({fields[c]})' for c in fields}
         grid = UniformGrid(labels, dt_s, max_gap_factor, min_duration_s)
-        sinks: dict[int, object] = {}
-        mine = []
-
-        def take(blocks, bag=bag, sinks=sinks, mine=mine):
-            for block in blocks:
-                if block.interval not in sinks:
-                    sinks[block.interval] = (store.writer if store else _MemorySink)(
-                        Path(bag).name, dt_s, block.t0_s, list(fields), {'bag': str(bag)})
-                sinks[block.interval].append(block.values)
-                if block.last:
-                    mine.append((block.interval, sinks.pop(block.interval).close()))
-
+        sinks = _Sinks(Path(bag), list(fields), dt_s, store)
         for channel, t, values in iter_series(bag, fields, time_source, fast, progress):
-            take(grid.add(channel, t, values))
-        take(grid.finish())
-        for index, segment in mine:
+            sinks.take(grid.add(channel, t, values))
+        sinks.take(grid.finish())
+        for index, segment in sinks.done:
             segment.name = Path(bag).name if grid.intervals == 1 else \
                 f'{Path(bag).name}#{index}'
             segments.append(segment)
     if not segments:
         raise BagError(f'{bags}: no interval where every channel has data')
     return segments
+
+
+class _Sinks:
+    """Grid blocks of one bag into one segment per covered interval (store or memory)."""
+
+    def __init__(self, bag: Path, channels: list[str], dt_s: float, store):
+        self.bag, self.channels, self.dt_s = bag, channels, dt_s
+        self.new = store.writer if store is not None else _MemorySink
+        self.open: dict[int, object] = {}
+        self.done: list[tuple[int, object]] = []
+
+    def take(self, blocks) -> None:
+        for block in blocks:
+            if block.interval not in self.open:
+                self.open[block.interval] = self.new(self.bag.name, self.dt_s, block.t0_s,
+                                                     self.channels, {'bag': str(self.bag)})
+            self.open[block.interval].append(block.values)
+            if block.last:
+                self.done.append((block.interval, self.open.pop(block.interval).close()))
 
 
 class _MemorySink:

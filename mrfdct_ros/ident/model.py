@@ -175,11 +175,12 @@ class LinearModel:
             x = run[:, -1] if hi < f.shape[1] else x
         return states
 
-    def _blocks(self, segment, block_pairs: int = feat.BLOCK_PAIRS):
+    def _blocks(self, segment, block_pairs: int = feat.BLOCK_PAIRS, one_step: bool = True):
         """(y, free-run y_hat, y_next, one-step y_next_hat) of a segment, block by block.
 
         The free run starts from the measured state at the first sample with a full history
         and carries its state from block to block, so the blocks join into one free run.
+        With one_step False the last two are None (not computed).
         """
         start, state = feat.lags(self.spec), None
         for features, _, _ in feat.feature_blocks(segment, self.spec, block_pairs):
@@ -189,6 +190,10 @@ class LinearModel:
                 state = self.initial_state(features)
             states = self.simulate_states(f, state, regime)
             state = states[:, -1] if states.shape[1] else state
+            y, y_hat = features.y[:, start + first:], (self.c @ states)[:, first:]
+            if not one_step:
+                yield y, y_hat, None, None
+                continue
             x, xp, u = feat.snapshot_matrices(features, self.spec)
             k = feat.pair_indices(features, self.spec)
             prediction = np.empty_like(xp)
@@ -196,16 +201,16 @@ class LinearModel:
                 a, b = self.matrices(j)
                 mask = features.regime[k] == j if self.bank else slice(None)
                 prediction[:, mask] = self.c @ (a @ x[:, mask] + b @ u[:, mask])
-            yield features.y[:, start + first:], (self.c @ states)[:, first:], xp, prediction
+            yield y, y_hat, xp, prediction
 
     def free_run(self, segment) -> tuple[np.ndarray, np.ndarray]:
         """(measured, simulated) outputs over a segment, from its measured initial state."""
-        parts = list(self._blocks(segment))
+        parts = list(self._blocks(segment, one_step=False))
         return (np.hstack([p[0] for p in parts]), np.hstack([p[1] for p in parts]))
 
     def free_run_blocks(self, segment, block_pairs: int = feat.BLOCK_PAIRS):
         """free_run a block at a time: (measured, simulated) pieces that join into it."""
-        for y, y_hat, _, _ in self._blocks(segment, block_pairs):
+        for y, y_hat, _, _ in self._blocks(segment, block_pairs, one_step=False):
             yield y, y_hat
 
     def one_step(self, segment) -> tuple[np.ndarray, np.ndarray]:
