@@ -129,3 +129,71 @@ def test_a_corrupt_chunk_is_named(tmp_path, compression):
     for fast in (True, False):
         with pytest.raises(BagError, match=rf'{bag}: cannot read messages \('):
             read_series(bag, FIELDS, fast=fast)
+
+
+def reference_mcap(path, compression, index_types=None):
+    """A file from the MCAP project's own writer (CRCs, records repeated in the summary).
+
+    Two topics of other sizes are interleaved in each chunk.
+    """
+    from mcap.writer import CompressionType, Writer
+
+    options = {} if index_types is None else {'index_types': index_types}
+    with path.open('wb') as stream:
+        writer = Writer(stream, chunk_size=64 * 1024, compression=getattr(
+            CompressionType, compression.upper()), **options)
+        writer.start(profile='ros2', library='reference')
+        double = writer.register_schema('std_msgs/msg/Float64', 'ros2msg', b'float64 data')
+        integer = writer.register_schema('std_msgs/msg/Int32', 'ros2msg', b'int32 data')
+        cmd = writer.register_channel('/cmd', 'cdr', double)
+        count = writer.register_channel('/count', 'cdr', integer)
+        for k in range(20_000):
+            t_ns = 10**9 + k * 10**6
+            writer.add_message(cmd, t_ns, b'\0\1\0\0' + struct.pack('<d', k / 8), t_ns, k)
+            if k % 3 == 0:
+                writer.add_message(count, t_ns + 5, b'\0\1\0\0' + struct.pack('<i', -k),
+                                   t_ns + 5, k)
+        writer.finish()
+    return path
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd', 'lz4'])
+def test_files_of_the_reference_mcap_writer(tmp_path, compression):
+    mcap = reference_mcap(tmp_path / 'reference.mcap', compression)
+    plan = mcap_chunks.plan([mcap], {'/cmd', '/count'})
+    assert plan is not None and len(plan.chunks) > 5
+    fields = {'cmd': '/cmd:data', 'count': '/count:data'}
+    got = assert_same_as_rosbags(mcap, fields, 'log')
+    np.testing.assert_array_equal(got['cmd'][1], np.arange(20_000) / 8)
+    np.testing.assert_array_equal(got['count'][1], -np.arange(0, 20_000, 3))
+
+
+def test_a_chunk_failing_its_crc_is_named(tmp_path):
+    mcap = reference_mcap(tmp_path / 'reference.mcap', 'none')
+    chunk = mcap_chunks.plan([mcap], {'/cmd'}).chunks[2]
+    data = bytearray(mcap.read_bytes())
+    name_size = struct.unpack_from('<I', data, chunk.offset + 37)[0]
+    value = chunk.offset + 41 + name_size + 8 + chunk.uncompressed_size // 2
+    data[value] ^= 0xFF  # one byte of one message's value: only the CRC can tell
+    mcap.write_bytes(bytes(data))
+    for fast in (True, False):
+        with pytest.raises(BagError, match=r'cannot read messages \(.*(checksum|CRC)'):
+            read_series(mcap, {'cmd': '/cmd:data'}, 'log', fast=fast)
+
+
+def test_chunks_without_a_message_index_and_files_without_an_index(tmp_path):
+    from mcap.writer import IndexType
+
+    # Chunk index only: each chunk may hold any channel, so all are read. (rosbags 0.11.9
+    # picks chunks by their message index and so finds no messages in such a file.)
+    mcap = reference_mcap(tmp_path / 'chunks.mcap', 'zstd', index_types=IndexType.CHUNK)
+    plan = mcap_chunks.plan([mcap], {'/count'})
+    assert plan is not None and all(len(c.channels) == 2 for c in plan.chunks)
+    got = read_series(mcap, {'count': '/count:data', 'cmd': '/cmd:data'}, 'log')
+    np.testing.assert_array_equal(got['count'][1], -np.arange(0, 20_000, 3))
+    np.testing.assert_array_equal(got['cmd'][0], (10**9 + np.arange(20_000) * 10**6) * 1e-9)
+    # No index at all: left to rosbags, which scans the file.
+    bare = reference_mcap(tmp_path / 'bare.mcap', 'zstd', index_types=IndexType.NONE)
+    assert mcap_chunks.plan([bare], {'/count'}) is None
+    got = read_series(bare, {'count': '/count:data'}, 'log')
+    np.testing.assert_array_equal(got['count'][1], -np.arange(0, 20_000, 3))
