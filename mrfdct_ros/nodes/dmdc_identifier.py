@@ -2,7 +2,9 @@
 
 Action identify (Identify): bag paths + a model spec (YAML: a spec name from the node's
 spec_file, or a full spec mapping, plus optional `fields`, `hold_out` bags, `time_source`)
--> the model, its metrics and file; progress feedback; cancellable between stages.
+-> the model, its metrics and file; progress feedback; cancellable (while reading, at the
+next chunk, and between stages). The work runs in a worker thread, so captures keep
+recording and cancel requests are heard meanwhile.
 Accepted models are written to model_directory and published on models (StateSpaceModel,
 transient-local); unstable models or a held-out fit below min_fit_percent are refused with
 the reason in the result. Services start_capture / stop_capture record topics to an MCAP
@@ -12,6 +14,7 @@ bag (raw CDR as received, definitions embedded) so "record, then identify" works
 
 from __future__ import annotations
 
+import threading
 import warnings
 from pathlib import Path
 
@@ -23,6 +26,7 @@ from mrfdct_interfaces.srv import StartCapture, StopCapture
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 
 from mrfdct_ros.bags.reader import BagError, segments_from_bags
 from mrfdct_ros.bags.typestore import make_typestore
@@ -42,6 +46,10 @@ from mrfdct_ros.paths import find_data
 __all__ = ['DmdcIdentifierNode', 'main']
 
 CAPTURE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class _Cancelled(Exception):
+    """The goal was cancelled (or the node is stopping) while its bags were read."""
 
 
 def _parameter_specs() -> dict[str, tuple]:
@@ -79,6 +87,8 @@ class DmdcIdentifierNode(Node):
         self.typestore = make_typestore()
         self.capture: BagWriter | None = None
         self.capture_subs = []
+        self.workers: set[threading.Thread] = set()
+        self.stopping = threading.Event()
         self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
         self.action = ActionServer(self, Identify, 'identify', execute_callback=self._identify,
                                    cancel_callback=lambda _: CancelResponse.ACCEPT)
@@ -88,8 +98,11 @@ class DmdcIdentifierNode(Node):
                                f"{spec_file}, models to {self.values['model_directory']}")
 
     def destroy_node(self):
-        """Close a running capture first, so the bag stays readable."""
+        """Close a running capture first, so the bag stays readable; stop identifications."""
         self._close_capture()
+        self.stopping.set()
+        for worker in list(self.workers):
+            worker.join(timeout=10.0)  # a read stops at its next chunk; a fit takes seconds
         return super().destroy_node()
 
     # --- identification ------------------------------------------------------------------
@@ -113,15 +126,61 @@ class DmdcIdentifierNode(Node):
             spec = ModelSpec.from_dict(spec)
         return spec, request
 
-    def _identify(self, goal_handle):
-        goal = goal_handle.request
+    async def _identify(self, goal_handle):
+        """Run the identification in a worker thread; the executor stays free meanwhile.
+
+        So a cancel request reaches the goal while its bags are read (the read stops at the
+        next chunk), captures keep recording, and other goals are accepted.
+        """
+        done = Future()
+        worker = threading.Thread(target=self._work, args=(goal_handle, done),
+                                  name='identify', daemon=True)
+        self.workers.add(worker)
+        worker.start()
+        try:
+            kind, payload = await done
+        finally:
+            self.workers.discard(worker)
         result = Identify.Result()
+        if kind == 'cancelled':
+            goal_handle.canceled()
+            result.message = payload
+            return result
+        if kind == 'refused':
+            goal_handle.abort()
+            result.success, result.message = False, payload
+            self.get_logger().warn(f'identification refused: {payload}')
+            return result
+        model, path = payload
+        message = model_to_msg(model, StateSpaceModel, ModelFit, Time)
+        message.header.stamp = self.get_clock().now().to_msg()
+        self.models_pub.publish(message)
+        goal_handle.succeed()
+        result.success = True
+        result.message = f'identified {model.model_id}'
+        result.model_ids, result.model_paths, result.models = [model.model_id], [str(path)], \
+            [message]
+        self.get_logger().info(f'{result.message} -> {path}')
+        return result
+
+    def _work(self, goal_handle, done: Future) -> None:
+        """Worker thread: done gets ('ok', (model, path)), ('cancelled' | 'refused', why)."""
+        try:
+            done.set_result(self._identify_blocking(goal_handle))
+        except Exception as exc:  # noqa: BLE001  (a bug must still end the goal)
+            self.get_logger().error(f'identification failed: {exc!r}')
+            done.set_result(('refused', f'internal error: {exc!r}'))
+
+    def _identify_blocking(self, goal_handle):
+        goal = goal_handle.request
 
         def feedback(stage, progress, messages_read=0):
             goal_handle.publish_feedback(Identify.Feedback(
                 stage=stage, progress=progress, messages_read=messages_read))
 
         def reading(read, total):  # the read is the first half of the work
+            if goal_handle.is_cancel_requested or self.stopping.is_set():
+                raise _Cancelled('cancelled while reading')
             feedback('reading', 0.5 * read / max(total, 1), read)
 
         try:
@@ -135,28 +194,14 @@ class DmdcIdentifierNode(Node):
                 outcome = self._fit(goal_handle, spec, request, fields, time_source, store,
                                     reading, feedback)
             if isinstance(outcome, str):
-                goal_handle.canceled()
-                result.message = outcome
-                return result
-            model = outcome
+                return 'cancelled', outcome
             feedback('writing', 0.9)
             directory = Path(goal.output_directory or self.values['model_directory'])
-            path = model.save(directory / f'{model.model_id}.yaml')
+            return 'ok', (outcome, outcome.save(directory / f'{outcome.model_id}.yaml'))
+        except _Cancelled as exc:
+            return 'cancelled', str(exc)
         except (IdentificationError, BagError, FileNotFoundError) as exc:
-            goal_handle.abort()
-            result.success, result.message = False, str(exc)
-            self.get_logger().warn(f'identification refused: {exc}')
-            return result
-        message = model_to_msg(model, StateSpaceModel, ModelFit, Time)
-        message.header.stamp = self.get_clock().now().to_msg()
-        self.models_pub.publish(message)
-        goal_handle.succeed()
-        result.success = True
-        result.message = f'identified {model.model_id}'
-        result.model_ids, result.model_paths, result.models = [model.model_id], [str(path)], \
-            [message]
-        self.get_logger().info(f'{result.message} -> {path}')
-        return result
+            return 'refused', str(exc)
 
     def _fit(self, goal_handle, spec, request, fields, time_source, store, reading, feedback):
         """Resample the bags into the store, fit and validate: the model, or why not."""

@@ -1,10 +1,13 @@
 """Identifier node over DDS: capture live topics to MCAP, then identify through the action."""
 
+import time
+
 import numpy as np
 import pytest
 from helpers.graph import Graph
 
 rclpy = pytest.importorskip('rclpy')
+from action_msgs.msg import GoalStatus  # noqa: E402
 from mrfdct_interfaces.action import Identify  # noqa: E402
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, StateSpaceModel  # noqa: E402
 from mrfdct_interfaces.srv import StartCapture, StopCapture  # noqa: E402
@@ -98,5 +101,61 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
                              [stop.bag_path], 'spec: nope', tmp_path / 'refused')
         assert not result.success and "no spec 'nope'" in result.message
         assert not (tmp_path / 'refused').exists()
+    finally:
+        g.close()
+
+
+def slow_bag(path, n=300_000):
+    """Temperatures with frame ids of 100 lengths, so the read takes seconds.
+
+    That is too many layouts for the vectorised decoder: rosbags decodes them one by one.
+    """
+    from mrfdct_ros.bags import make_typestore
+    from mrfdct_ros.bags.writer import BagWriter
+
+    typestore = make_typestore()
+    types = typestore.types
+    raws = [bytes(typestore.serialize_cdr(types['sensor_msgs/msg/Temperature'](
+        header=types['std_msgs/msg/Header'](stamp=types['builtin_interfaces/msg/Time'](
+            sec=0, nanosec=0), frame_id='x' * j), temperature=float(j), variance=0.0),
+        'sensor_msgs/msg/Temperature')) for j in range(100)]
+    with BagWriter(path) as bag:
+        for k in range(n):
+            bag.write('/temperature', 'sensor_msgs/msg/Temperature', 10**9 + k * 10**6,
+                      raws[k % 100])
+
+
+def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
+    slow_bag(tmp_path / 'slow')
+    g = Graph(ros_env, tmp_path)
+    try:
+        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
+        client = ActionClient(g.node, Identify, '/bench/identify')
+        assert client.wait_for_server(timeout_sec=30), g.logs()
+        feedback = []
+        spec_yaml = ('spec: gear1_forward_paper\ntime_source: log\nfields: '
+                     '{clutch1_current_a: "/temperature:temperature", '
+                     'output_torque_nm: "/temperature:variance"}')
+        future = client.send_goal_async(Identify.Goal(
+            bag_paths=[str(tmp_path / 'slow')], spec_yaml=spec_yaml,
+            output_directory=str(tmp_path / 'out')), feedback_callback=feedback.append)
+        assert g.spin_until(future.done, 30)
+        handle = future.result()
+        assert g.spin_until(lambda: any(f.feedback.messages_read for f in feedback), 30)
+        # The executor is free while the worker reads: a service answers at once.
+        started = time.monotonic()
+        answer = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
+                        StopCapture.Request(), timeout=5.0)
+        assert not answer.success and time.monotonic() - started < 2.0
+        cancelled_at = time.monotonic()
+        handle.cancel_goal_async()
+        result = handle.get_result_async()
+        assert g.spin_until(result.done, 30), g.logs()
+        assert result.result().status == GoalStatus.STATUS_CANCELED
+        assert result.result().result.message == 'cancelled while reading'
+        assert time.monotonic() - cancelled_at < 5.0
+        read = [f.feedback.messages_read for f in feedback]
+        assert 0 < read[-1] < 300_000
+        assert not (tmp_path / 'out').exists()
     finally:
         g.close()
