@@ -59,6 +59,8 @@ def _parameter_specs() -> dict[str, tuple]:
         'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %'),
         'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
         'capture_compression': ('zstd', "MCAP chunk compression of captures: 'zstd' or 'none'"),
+        'work_directory': ('', 'folder for resampled data while identifying (8 bytes per '
+                               'sample and channel, removed after); empty: system temp'),
     }
 
 
@@ -67,6 +69,8 @@ def _validate(values: dict) -> str | None:
         return f"min_fit_percent: {values['min_fit_percent']} is not within 0..100"
     if values['capture_compression'] not in ('zstd', 'none'):
         return f"capture_compression: {values['capture_compression']!r} is not 'zstd' or 'none'"
+    if values['work_directory'] and not Path(values['work_directory']).is_dir():
+        return f"work_directory: {values['work_directory']!r} is not a folder"
     return None
 
 
@@ -190,7 +194,7 @@ class DmdcIdentifierNode(Node):
             fields.update(request.get('fields', {}))
             time_source = request.get('time_source', 'header')
             feedback('reading', 0.1)
-            with SegmentStore() as store:
+            with SegmentStore(self.values['work_directory'] or None) as store:
                 outcome = self._fit(goal_handle, spec, request, fields, time_source, store,
                                     reading, feedback)
             if isinstance(outcome, str):

@@ -127,9 +127,11 @@ def slow_bag(path, n=300_000):
 
 def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
     slow_bag(tmp_path / 'slow')
+    (tmp_path / 'work').mkdir()
     g = Graph(ros_env, tmp_path)
     try:
-        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
+        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm',
+                                                         'work_directory': tmp_path / 'work'})
         client = ActionClient(g.node, Identify, '/bench/identify')
         assert client.wait_for_server(timeout_sec=30), g.logs()
         feedback = []
@@ -142,6 +144,7 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         assert g.spin_until(future.done, 30)
         handle = future.result()
         assert g.spin_until(lambda: any(f.feedback.messages_read for f in feedback), 30)
+        assert [p.name[:16] for p in (tmp_path / 'work').iterdir()] == ['mrfdct-segments-']
         # The executor is free while the worker reads: a service answers at once.
         started = time.monotonic()
         answer = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
@@ -157,5 +160,6 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         read = [f.feedback.messages_read for f in feedback]
         assert 0 < read[-1] < 300_000
         assert not (tmp_path / 'out').exists()
+        assert list((tmp_path / 'work').iterdir()) == []  # the resampled data are removed
     finally:
         g.close()
