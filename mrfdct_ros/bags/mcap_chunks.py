@@ -94,10 +94,9 @@ def plan(files: list[Path], topics: set[str]) -> McapPlan | None:
         return None
     chunks = []
     for path in files:
-        index = _read_index(path)
-        if index is None:
+        file_chunks = _read_index(path)
+        if file_chunks is None:
             return None
-        _, file_chunks = index
         chunks += [c for c in file_chunks if set(c.channels.values()) & topics]
     chunks.sort(key=lambda c: c.start_ns)
     if any(b.start_ns < a.end_ns for a, b in zip(chunks, chunks[1:], strict=False)):
@@ -105,8 +104,8 @@ def plan(files: list[Path], topics: set[str]) -> McapPlan | None:
     return McapPlan(chunks, topics)
 
 
-def _read_index(path: Path):
-    """(channels, chunks) from the summary section, or None (no summary, not MCAP)."""
+def _read_index(path: Path) -> list[_Chunk] | None:
+    """The chunks listed in the summary section, or None (no summary, not MCAP)."""
     try:
         with path.open('rb') as handle:
             size = handle.seek(0, 2)
@@ -156,7 +155,7 @@ def _read_index(path: Path):
     if not chunks or not channels or any(k not in channels for *_, ids in chunks for k in ids):
         return None
     # A chunk without a message index may hold any channel.
-    return channels, [
+    return [
         _Chunk(path, s, e, o, c, cs, us, {k: channels[k] for k in ids} if ids else channels)
         for s, e, o, c, cs, us, ids in chunks]
 
