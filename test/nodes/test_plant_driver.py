@@ -203,7 +203,14 @@ def test_emergency_stop_latches_until_reset(graph):
     assert response.success, response.message
     mark = ctl.last_index()
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
-    assert ctl.measurements[-1].status == STATUS.STATUS_OK
+    # The first few may have been in flight before the reset. After them the latch is gone
+    # and the status is OK, except where this process stalled for longer than the driver's
+    # lockstep command timeout (0.25 s): then the driver takes over for a sample or two and
+    # flags the watchdog, as it should (seen once in a full run, as the very last sample).
+    after = [m.status for m in ctl.measurements if m.sample_index > mark + 10]
+    assert len(after) > 250
+    assert not any(status & STATUS.STATUS_EMERGENCY_STOP for status in after)
+    assert sum(status == STATUS.STATUS_OK for status in after) >= 0.95 * len(after), after
     assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
 
 
