@@ -24,6 +24,7 @@ from mrfdct_interfaces.action import Identify
 from mrfdct_interfaces.msg import ModelFit, StateSpaceModel
 from mrfdct_interfaces.srv import StartCapture, StopCapture
 from rclpy.action import ActionServer, CancelResponse
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -45,7 +46,9 @@ from mrfdct_ros.paths import find_data
 
 __all__ = ['DmdcIdentifierNode', 'main']
 
-CAPTURE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+# Seconds of a 1 kHz bench while the node is busy (a capture must not drop); Fast DDS caps
+# a reader's history at 5000 samples by default (max_samples), so deeper would not hold more.
+CAPTURE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class _Cancelled(Exception):
@@ -77,9 +80,9 @@ def _validate(values: dict) -> str | None:
 class DmdcIdentifierNode(Node):
     """Identification from bags, and capture of live topics into bags."""
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, load the spec file, create the action and services."""
-        super().__init__('dmdc_identifier')
+        super().__init__('dmdc_identifier', **node_options)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         self.values = parameter_values(self, self._specs)
@@ -282,12 +285,27 @@ class DmdcIdentifierNode(Node):
 
     def _close_capture(self):
         for sub in self.capture_subs:
+            self._drain(sub)
             self.destroy_subscription(sub)
         self.capture_subs = []
         capture, self.capture = self.capture, None
         if capture is not None:
             capture.__exit__(None, None, None)
         return capture
+
+    def _drain(self, sub) -> None:
+        """Write what the subscription has received but not yet handed to its callback.
+
+        A busy node lags its topics by a few tens of messages; without this, a capture
+        stopped right after the last sample of a run would lose them. (The same take the
+        executors do, see rclpy.executors.Executor._take_subscription.)
+        """
+        try:
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                    sub.callback(taken[0])
+        except InvalidHandle:
+            pass
 
     def _on_stop_capture(self, request, response):
         capture = self._close_capture()

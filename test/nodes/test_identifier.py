@@ -13,13 +13,15 @@ from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, StateSpaceMo
 from mrfdct_interfaces.srv import StartCapture, StopCapture  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
-from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
+from mrfdct_ros.bags.reader import read_series, segments_from_bags  # noqa: E402
 from mrfdct_ros.ident import LinearModel, Segment, fit_model  # noqa: E402
 from mrfdct_ros.ident.excitation import excitation_current  # noqa: E402
 from mrfdct_ros.ident.spec import load_specs  # noqa: E402
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
+from mrfdct_ros.nodes.dmdc_identifier import CAPTURE_QOS  # noqa: E402
 
 EXCITATION = excitation_current(8.0, seed=3)
+BURST = 4000  # within the capture queue (Fast DDS holds up to 5000 per reader)
 
 
 def identify(g, client, bags, spec_yaml, output):
@@ -162,4 +164,35 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         assert not (tmp_path / 'out').exists()
         assert list((tmp_path / 'work').iterdir()) == []  # the resampled data are removed
     finally:
+        g.close()
+
+
+def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
+    """Messages in the subscription's queue whose callbacks have not run yet are written."""
+    from std_msgs.msg import Float64
+
+    from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
+
+    g = Graph(ros_env, tmp_path)
+    node = None
+    try:
+        pub = g.node.create_publisher(Float64, '/bench/burst', CAPTURE_QOS)
+        node = DmdcIdentifierNode(context=g.context)  # in this process, never spun
+        assert g.spin_until(lambda: '/bench/burst' in dict(node.get_topic_names_and_types()),
+                            30)
+        reply = node._on_start_capture(StartCapture.Request(
+            bag_path=str(tmp_path / 'burst'), topics=['/bench/burst']),
+            StartCapture.Response())
+        assert reply.success, reply.message
+        assert g.spin_until(lambda: pub.get_subscription_count() > 0, 30)
+        for k in range(BURST):
+            pub.publish(Float64(data=float(k)))
+        time.sleep(3.0)  # DDS fills the capture's queue; no callback runs meanwhile
+        stop = node._on_stop_capture(StopCapture.Request(), StopCapture.Response())
+        assert stop.success and stop.messages_written == BURST, stop.message
+        series = read_series(stop.bag_path, {'x': '/bench/burst:data'}, 'log')
+        np.testing.assert_array_equal(series['x'][1], np.arange(BURST))
+    finally:
+        if node is not None:
+            node.destroy_node()
         g.close()
