@@ -28,7 +28,6 @@ class StoredSegment:
         self.channel_names, self.length = list(channels), length
         self.held_out = False
         self.meta = dict(meta or {})
-        self.first_index = 0
 
     def __len__(self) -> int:
         return self.length
@@ -39,11 +38,9 @@ class StoredSegment:
         width = len(self.channel_names)
         rows = np.fromfile(self.path, dtype='<f8', count=max(stop - start, 0) * width,
                            offset=start * width * 8).reshape(-1, width)
-        segment = Segment(name or self.name, self.dt_s,
-                          {c: rows[:, j] for j, c in enumerate(self.channel_names)},
-                          self.t0_s + start * self.dt_s, self.held_out, dict(self.meta))
-        segment.first_index = start
-        return segment
+        return Segment(name or self.name, self.dt_s,
+                       {c: rows[:, j] for j, c in enumerate(self.channel_names)},
+                       self.t0_s + start * self.dt_s, self.held_out, dict(self.meta), start)
 
     def load(self) -> Segment:
         """The whole segment in memory."""
