@@ -9,9 +9,11 @@
     dt_nominal_s: 0.001
     dt_max_s: 0.05
     stale_reference_s: 0.05       # reference older than this (sample clock): zero command
-    stale_measurement_s: 0.2      # no measurement for this long (wall): zero command
+    stale_measurement_s: 1.0      # no measurement for this long (wall): zero command (the
+                                  # driver's watchdog is the fast guard)
     wait_for_reference: true      # lockstep: hold a measurement until its reference arrives
-    reference_wait_s: 0.25
+    reference_wait_s: 1.0         # longest such wait (wall); shorter lets a busy machine's
+                                  # stalls change a lockstep run
     gear1_inverse_model: ''       # model YAML files; the models topic can replace them
     gear2_inverse_model: ''
     # Tuned in closed loop on the simulated bench (bench/bench_control.py).

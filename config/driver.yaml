@@ -8,8 +8,9 @@
     clutch2_max_current_a: 2.0
     slew_rate_a_s: 400.0
     watchdog_timeout_s: 0.05      # no command for longer (sample clock): ramp both currents to zero
-    lockstep_command_timeout_s: 0.25  # sim lockstep: wall time a step may wait for its command
-                                  # before the driver answers it with the safe state itself
+    lockstep_command_timeout_s: 2.0   # sim lockstep: wall time a step may wait for its command
+                                  # before the driver answers it with the safe state itself (long
+                                  # enough that a busy machine's stalls do not change a run)
     safe_ramp_time_s: 0.1         # from the limit to zero, at most
     tie_up_threshold_a: 0.3       # both clutches above this outside an announced shift: fault
     tie_up_time_s: 0.01

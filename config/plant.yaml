@@ -3,8 +3,9 @@
 /**:
   ros__parameters:
     clock_mode: lockstep            # lockstep (publishes /clock, waits for each command) or realtime
-    lockstep_timeout_s: 0.5         # wall time to wait for a step's command before holding the last
-                                    # (a backstop: the driver answers for a silent controller sooner)
+    lockstep_timeout_s: 5.0         # wall time to wait for a step's command before holding the last
+                                    # (a backstop: the driver answers for a silent controller sooner;
+                                    # on a loaded machine a held command would change the results)
     max_catch_up_steps: 50          # realtime: most samples published per timer tick (the rest skipped)
     seed: 0                         # every random draw (sensor noise) comes from this seed
     physics:

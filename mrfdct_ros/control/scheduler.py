@@ -173,6 +173,12 @@ class ActiveShift:
         back = (t_s - self.cancelled_at_s) / self.handover_s
         return float(np.clip(self.origin_progress - back, 0.0, 1.0))
 
+    def time_left_s(self, t_s: float) -> float:
+        """Handover time still to run (back to the start after a cancel), s."""
+        progress = self.progress(t_s)
+        return (progress if self.cancelled_at_s is not None else 1.0 - progress) * \
+            self.handover_s
+
 
 @dataclass
 class ShiftScheduler:
@@ -320,3 +326,7 @@ class ShiftScheduler:
     def progress(self, t_s: float) -> float:
         """Progress of the running shift (0 when none)."""
         return self.shift.progress(t_s) if self.shift is not None else 0.0
+
+    def shift_time_left_s(self, t_s: float) -> float:
+        """Handover time the running shift still needs, s (0 when none)."""
+        return self.shift.time_left_s(t_s) if self.shift is not None else 0.0

@@ -134,11 +134,9 @@ class Study:
     def node_setup(self) -> list[NodeLaunch]:
         """sim_setup() with the demo's files and the demo's start state."""
         overrides = {
-            # lockstep waits rather than fills in: on a loaded machine a step may take long,
-            # and a held or safe-state command would change the figures
-            'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False,
-                      'lockstep_timeout_s': 5.0},
-            'driver': {'lockstep_command_timeout_s': 2.0},
+            # config/plant.yaml and driver.yaml wait long enough in lockstep that a loaded
+            # machine's stalls do not change the figures
+            'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False},
             'shift_scheduler': {'scenario_file': str(self.config / 'scenarios.yaml')},
             # the excitation node has the currents first; the controller is enabled later
             'torque_controller': {'enabled': False, 'state_every_n': 50},

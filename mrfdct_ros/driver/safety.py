@@ -41,12 +41,27 @@ class SafetyConfig:
     torque_limit_nm: float = 199.0       # |reading| beyond this is implausible (sensor range)
     current_plausible_a: float = 3.0     # measured |current| beyond this is implausible
     feedback_timeout_s: float = 0.05
+    max_shift_announcement_s: float = 2.0  # a shift announcement ends after this at the latest
+    torque_stuck_current_a: float = 0.5  # torque below torque_stuck_nm while a coil carries
+    torque_stuck_nm: float = 1.0         # this much current for torque_stuck_time_s: the
+    torque_stuck_time_s: float = 0.05    # sensor (or its calibration) is dead
+    coil_max_current_a: float = 2.0      # hardware ceiling of both coils (read-only parameter)
 
     def __post_init__(self):
-        """Reject non-positive or non-finite settings, naming them."""
+        """Reject non-positive or non-finite settings and limits above the ceiling, by name."""
         for name, value in self.__dict__.items():
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f'{name}: must be positive and finite, got {value}')
+        for name in ('clutch1_max_current_a', 'clutch2_max_current_a'):
+            if getattr(self, name) > self.coil_max_current_a:
+                raise ValueError(f'{name}: {getattr(self, name)} A is above the coil maximum '
+                                 f'coil_max_current_a = {self.coil_max_current_a} A')
+        if self.current_plausible_a <= self.coil_max_current_a:
+            raise ValueError(f'current_plausible_a: {self.current_plausible_a} A must be above '
+                             f'the coil maximum {self.coil_max_current_a} A')
+        if self.torque_stuck_current_a >= self.coil_max_current_a:
+            raise ValueError(f'torque_stuck_current_a: {self.torque_stuck_current_a} A must be '
+                             f'below the coil maximum {self.coil_max_current_a} A')
 
 
 @dataclass
@@ -64,6 +79,9 @@ class SafetySupervisor:
         self.command_a = np.zeros(2)
         self.latched: dict[str, str] = {}
         self.shift_active = False
+        self.shift_until_s: float | None = None
+        self.shift_expiries = 0
+        self.stuck_since_s: float | None = None
         self.estop_asserted = False
         self.tie_up_since_s: float | None = None
         self.watchdog_trips = 0
@@ -86,6 +104,17 @@ class SafetySupervisor:
         """A feedback sample; implausible values latch a sensor fault."""
         self.last_feedback_s = now_s
         values = (clutch1_a, clutch2_a, torque_nm)
+        cfg = self.config
+        if all(math.isfinite(v) for v in values) and abs(torque_nm) < cfg.torque_stuck_nm and \
+                max(clutch1_a, clutch2_a) > cfg.torque_stuck_current_a:
+            self.stuck_since_s = now_s if self.stuck_since_s is None else self.stuck_since_s
+            if now_s - self.stuck_since_s >= cfg.torque_stuck_time_s:
+                self.latch('sensor', f'torque reads {torque_nm:.3f} N*m while a coil carries '
+                                     f'{max(clutch1_a, clutch2_a):.3f} A (for '
+                                     f'{now_s - self.stuck_since_s:.3f} s): sensor or '
+                                     'calibration dead')
+        else:
+            self.stuck_since_s = None
         if not all(math.isfinite(v) for v in values):
             self.latch('sensor', f'non-finite feedback {values}')
         elif abs(torque_nm) > self.config.torque_limit_nm:
@@ -108,9 +137,27 @@ class SafetySupervisor:
         if asserted:
             self.latch('emergency_stop', 'emergency stop asserted')
 
-    def set_shift_active(self, active: bool) -> None:
-        """A shift is announced: both clutches may carry current."""
+    def set_shift_active(self, active: bool, now_s: float, time_left_s: float = 0.0) -> None:
+        """A shift announcement: both clutches may carry current, for time_left_s at most.
+
+        Each announcement holds until now_s + time_left_s (the scheduler's remaining
+        handover plus its overlap margin), capped at max_shift_announcement_s; 0 (a publisher
+        that does not say) takes the cap. A silent or dead scheduler's announcement expires.
+        """
         self.shift_active = bool(active)
+        if not active:
+            self.shift_until_s = None
+            return
+        cap = self.config.max_shift_announcement_s
+        window = min(time_left_s, cap) if math.isfinite(time_left_s) and time_left_s > 0 \
+            else cap
+        self.shift_until_s = now_s + window
+
+    def end_shift(self) -> None:
+        """The scheduler is gone: its announcement no longer counts."""
+        if self.shift_active:
+            self.shift_expiries += 1
+        self.shift_active, self.shift_until_s = False, None
 
     def latch(self, kind: str, reason: str) -> None:
         """Record a latched fault (first reason of each kind kept)."""
@@ -121,9 +168,10 @@ class SafetySupervisor:
         if self.estop_asserted:
             return False, 'emergency stop is still asserted; release it first'
         cleared = sorted(self.latched)
-        shift_active = self.shift_active  # inputs, not faults: they survive a reset
+        # inputs, not faults: they survive a reset
+        shift = self.shift_active, self.shift_until_s, self.shift_expiries
         self.__post_init__()
-        self.shift_active = shift_active
+        self.shift_active, self.shift_until_s, self.shift_expiries = shift
         return True, f'cleared {cleared}' if cleared else 'no faults to clear'
 
     # --- output --------------------------------------------------------------------------
@@ -162,6 +210,8 @@ class SafetySupervisor:
         if watchdog and not self.watchdog_active:
             self.watchdog_trips += 1
         self.watchdog_active = watchdog
+        if self.shift_until_s is not None and now_s > self.shift_until_s:
+            self.end_shift()
         if self.safe_state or not self.armed:
             ramp = limits.max() / cfg.safe_ramp_time_s * max(dt, 1e-12)
             self.output_a = np.maximum(self.output_a - ramp, 0.0) if self.armed or \

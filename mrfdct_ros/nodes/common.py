@@ -15,13 +15,20 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['LATCHED_QOS', 'STREAM_QOS', 'declare_parameters', 'parameter_values', 'run_node',
-           'seconds_from_stamp', 'stamp_from_seconds']
+__all__ = ['LATCHED_QOS', 'RECORDED_STREAM_QOS', 'STREAM_QOS', 'declare_parameters',
+           'parameter_values', 'run_node', 'seconds_from_stamp', 'stamp_from_seconds']
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
+# Publishers of the recorded 1 kHz streams (measurements, references, truth, controller state)
+# keep a second of samples: a reliable reader that falls behind for less than that (a recorder
+# on a busy machine) still gets every one. Depth does not enter QoS compatibility, and readers
+# keep their own depth, so a controller sees no more stale samples than before.
+RECORDED_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                 reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
 # Models, gear state, e-stop: late joiners get the last value.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
@@ -91,7 +98,11 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
         signal.signal(signum, lambda *_: stop.set())
     node = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
+            print(f'error: {exc}', flush=True)
+            raise SystemExit(2) from None
         # The events executor dispatches callbacks in C++: about 1.5x the lockstep rate of
         # the default executor. Its spin() busy-waits in this rclpy (7.1.6); spin_once does
         # not, and returning every 0.1 s lets the signal handler run.
@@ -101,9 +112,6 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
-        print(f'error: {exc}', flush=True)
-        raise SystemExit(2) from None
     finally:
         if node is not None:
             node.destroy_node()

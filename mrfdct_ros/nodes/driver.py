@@ -11,13 +11,16 @@ All limits, the watchdog, the tie-up interlock and plausibility live in driver/s
 
 from __future__ import annotations
 
+import math
 import socket
 import time
 from dataclasses import fields
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, GearState
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.qos import qos_policy_name_from_kind
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
@@ -25,6 +28,7 @@ from mrfdct_ros.driver import SafetyConfig, SafetySupervisor
 from mrfdct_ros.driver import udp_protocol as proto
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
+    RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
     parameter_values,
@@ -36,11 +40,18 @@ from mrfdct_ros.nodes.common import (
 __all__ = ['DriverNode', 'main']
 
 _CALIBRATION = {
-    'current_gain': (1.0, 'measured current = gain * raw + offset'),
-    'current_offset_a': (0.0, 'current calibration offset, A'),
-    'torque_gain': (1.0, 'measured torque = gain * raw + offset'),
-    'torque_offset_nm': (0.0, 'torque calibration offset, N*m'),
+    'current_gain': (1.0, 'measured current = gain * raw + offset; finite, 0.001..1000 in '
+                     'magnitude (a zero gain would hide the sensor)'),
+    'current_offset_a': (0.0, 'current calibration offset, A; finite, within '
+                         '+-current_plausible_a'),
+    'torque_gain': (1.0, 'measured torque = gain * raw + offset; finite, 0.001..1000 in '
+                    'magnitude (a zero gain would hide the sensor)'),
+    'torque_offset_nm': (0.0, 'torque calibration offset, N*m; finite, within '
+                         '+-torque_limit_nm'),
 }
+_GAIN_RANGE = (1e-3, 1e3)
+# The topics that can move or stop the coils: an offer the driver cannot hear is reported.
+_SAFETY_TOPICS = ('current_command', 'emergency_stop', 'gear_state')
 _UDP = {
     'bench_address': ('127.0.0.1', 'bench controller IP address (udp backend)', True),
     'bench_port': (5600, 'bench controller UDP port (udp backend)', True),
@@ -54,9 +65,15 @@ def _parameter_specs() -> dict[str, tuple]:
     specs = {'backend': ('sim', 'sim (plant topics) or udp (bench controller)', True),
              'diagnostics_period_s': (1.0, 'period of /diagnostics, s', True),
              'lockstep_command_timeout_s': (
-                 0.25, 'sim: wall time a measured step may wait for its command before the '
-                 'driver treats the controller as silent, s')}
-    specs.update({f.name: (f.default, f'safety: {f.name} (unit in the name)')
+                 2.0, 'sim: wall time a measured step may wait for its command before the '
+                 'driver treats the controller as silent, s'),
+             'sim_feedback_timeout_s': (
+                 1.0, 'sim: wall time without a plant sample, once the plant has answered, '
+                 'after which a feedback fault latches (the sample clock stops with the '
+                 'plant), s')}
+    # the coil ceiling is hardware: read-only, so no live set can raise the limits past it
+    specs.update({f.name: (f.default, f'safety: {f.name} (unit in the name)',
+                           f.name == 'coil_max_current_a')
                   for f in fields(SafetyConfig)})
     specs.update(_CALIBRATION)
     specs.update(_UDP)
@@ -71,11 +88,25 @@ def _validate(values: dict) -> str | None:
     if values['backend'] not in ('sim', 'udp'):
         return f"backend: {values['backend']!r} is not 'sim' or 'udp'"
     try:
-        _safety_config(values)
-    except ValueError as exc:
+        config = _safety_config(values)
+    except (ValueError, TypeError) as exc:
         return str(exc)
-    if not values['lockstep_command_timeout_s'] > 0:
-        return 'lockstep_command_timeout_s: must be positive'
+    for key in _CALIBRATION:
+        if not math.isfinite(values[key]):
+            return f'{key}: must be finite, got {values[key]}'
+    for key in ('current_gain', 'torque_gain'):
+        if not _GAIN_RANGE[0] <= abs(values[key]) <= _GAIN_RANGE[1]:
+            return (f'{key}: {values[key]} is outside {_GAIN_RANGE[0]}..{_GAIN_RANGE[1]} in '
+                    'magnitude (a zero gain would hide the sensor)')
+    if abs(values['current_offset_a']) >= config.current_plausible_a:
+        return (f"current_offset_a: {values['current_offset_a']} A is not within "
+                f'+-current_plausible_a ({config.current_plausible_a} A)')
+    if abs(values['torque_offset_nm']) >= config.torque_limit_nm:
+        return (f"torque_offset_nm: {values['torque_offset_nm']} N*m is not within "
+                f'+-torque_limit_nm ({config.torque_limit_nm} N*m)')
+    for key in ('lockstep_command_timeout_s', 'sim_feedback_timeout_s'):
+        if not (math.isfinite(values[key]) and values[key] > 0):
+            return f'{key}: must be positive and finite, got {values[key]}'
     if not values['command_rate_hz'] > 0:
         return 'command_rate_hz: must be positive'
     if not 0 <= values['bench_port'] < 65536 or not 0 <= values['local_port'] < 65536:
@@ -100,11 +131,26 @@ class DriverNode(Node):
         self._rates = (0.0, 0.0)
         self.last_index = None
         self.last_sample_s = None
-        self.measurement_pub = self.create_publisher(BenchMeasurement, 'measurement', STREAM_QOS)
+        self.last_sample_wall = None  # sim: wall time of the latest plant sample
+        self.qos_incompatible: dict[str, str] = {}  # topic -> what was offered
+        self._shift_expiries = 0
+        self.measurement_pub = self.create_publisher(BenchMeasurement, 'measurement',
+                                                     RECORDED_STREAM_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(ClutchCurrents, 'current_command', self._on_command, STREAM_QOS)
-        self.create_subscription(Bool, 'emergency_stop', self._on_estop, LATCHED_QOS)
-        self.create_subscription(GearState, 'gear_state', self._on_gear_state, LATCHED_QOS)
+        self.create_subscription(ClutchCurrents, 'current_command', self._on_command, STREAM_QOS,
+                                 event_callbacks=self._safety_events('current_command'))
+        # E-stop from any reliable publisher: a latched one (heard at start-up too) and a
+        # volatile one such as `ros2 topic pub`, which a transient-local reader cannot match.
+        # Only the volatile reader reports offers it cannot hear (best-effort ones).
+        self.create_subscription(Bool, 'emergency_stop', self._on_estop, LATCHED_QOS,
+                                 event_callbacks=SubscriptionEventCallbacks(
+                                     incompatible_qos=lambda _: None,
+                                     use_default_callbacks=False))
+        self.create_subscription(Bool, 'emergency_stop', self._on_estop, STREAM_QOS,
+                                 event_callbacks=self._safety_events('emergency_stop'))
+        self.create_subscription(GearState, 'gear_state', self._on_gear_state, LATCHED_QOS,
+                                 event_callbacks=self._safety_events(
+                                     'gear_state', matched=self._on_gear_state_matched))
         self.create_service(Trigger, '~/reset', self._on_reset)
         if self.backend == 'sim':
             self.coil_pub = self.create_publisher(ClutchCurrents, 'coil_drive', STREAM_QOS)
@@ -113,11 +159,21 @@ class DriverNode(Node):
             self.hardware_id = 'sim'
             self.pending_since = None  # wall time the latest step started waiting
             self.command_wait_s = float(values['lockstep_command_timeout_s'])
+            self.sim_feedback_timeout_s = float(values['sim_feedback_timeout_s'])
             self.create_timer(min(self.command_wait_s / 5.0, 0.02), self._on_silence_check)
         else:
             self._open_udp(values)
         self.create_timer(float(values['diagnostics_period_s']), self._publish_diagnostics)
         self.get_logger().info(f'driver ready: {self.hardware_id} backend')
+
+    def _safety_events(self, topic: str, matched=None) -> SubscriptionEventCallbacks:
+        def incompatible(event) -> None:
+            policy = qos_policy_name_from_kind(event.last_policy_kind)
+            self.qos_incompatible[topic] = f'{policy} ({event.total_count} offers)'
+            self.get_logger().error(
+                f'{self.resolve_topic_name(topic)}: a publisher offers incompatible QoS '
+                f'({policy}); its messages cannot reach the driver')
+        return SubscriptionEventCallbacks(incompatible_qos=incompatible, matched=matched)
 
     def _validate_and_apply(self, values: dict) -> str | None:
         error = _validate(values)
@@ -143,12 +199,37 @@ class DriverNode(Node):
             self._drive(now, msg.sample_index)
 
     def _on_estop(self, msg: Bool) -> None:
+        was_latched = 'emergency_stop' in self.supervisor.latched
         self.supervisor.set_emergency_stop(msg.data)
-        if msg.data:
+        if msg.data and not was_latched:
             self.get_logger().error('emergency stop asserted: currents to zero, latched')
 
     def _on_gear_state(self, msg: GearState) -> None:
-        self.supervisor.set_shift_active(msg.shift_active)
+        self.supervisor.set_shift_active(msg.shift_active, self._now_s(),
+                                         msg.shift_time_left_s)
+
+    def _on_gear_state_matched(self, event) -> None:
+        if event.current_count == 0 and self.supervisor.shift_active:
+            self.supervisor.end_shift()
+            self.get_logger().error('gear_state publisher lost during a shift: the shift '
+                                    'announcement ends (tie-up interlock active again)')
+
+    def _output(self, now: float):
+        """The supervisor's output, with what changed on the way logged."""
+        was_watchdog = self.supervisor.watchdog_active
+        before = set(self.supervisor.latched)
+        out = self.supervisor.output(now)
+        if self.supervisor.watchdog_active and not was_watchdog:
+            self.get_logger().warn(
+                f'watchdog: no current command for {self.supervisor.config.watchdog_timeout_s}'
+                ' s; ramping both currents to zero')
+        if self.supervisor.shift_expiries != self._shift_expiries:
+            self._shift_expiries = self.supervisor.shift_expiries
+            self.get_logger().error('shift announcement expired (no renewal from the '
+                                    'scheduler): tie-up interlock active again')
+        for kind in set(self.supervisor.latched) - before:
+            self.get_logger().error(f'fault latched: {self.supervisor.latched[kind]}')
+        return out
 
     def _calibrated(self, i1: float, i2: float, torque: float) -> tuple[float, float, float]:
         c = self.calibration
@@ -180,6 +261,7 @@ class DriverNode(Node):
             # The lockstep plant offering a step again (nobody answered it yet): pass it on
             # so that a controller that joined late sees it too.
             self.counts['duplicates'] += 1
+            self.last_sample_wall = time.monotonic()
             self._publish_measurement(msg.header.stamp, msg.sample_index,
                                       msg.clutch1_current_a, msg.clutch2_current_a,
                                       msg.output_torque_nm, msg.input_speed_rad_s,
@@ -189,6 +271,7 @@ class DriverNode(Node):
             return
         self.last_index = msg.sample_index
         self.last_sample_s = seconds_from_stamp(msg.header.stamp)
+        self.last_sample_wall = time.monotonic()
         self._publish_measurement(msg.header.stamp, msg.sample_index, msg.clutch1_current_a,
                                   msg.clutch2_current_a, msg.output_torque_nm,
                                   msg.input_speed_rad_s, msg.output_speed_rad_s)
@@ -202,6 +285,17 @@ class DriverNode(Node):
             self.pending_since = time.monotonic()
 
     def _on_silence_check(self) -> None:
+        # The sample clock stops with the plant, so a dead plant is seen on wall time only.
+        # Checked while armed only: a disarmed driver commands nothing, and a lockstep plant
+        # then waits for its first command without publishing.
+        if self.supervisor.armed and self.last_sample_wall is not None and \
+                self.pending_since is None and \
+                time.monotonic() - self.last_sample_wall > self.sim_feedback_timeout_s and \
+                'feedback' not in self.supervisor.latched:
+            self.supervisor.latch('feedback', f'no plant sample for '
+                                  f'{time.monotonic() - self.last_sample_wall:.3f} s wall '
+                                  f'(limit {self.sim_feedback_timeout_s} s)')
+            self.get_logger().error(f"fault latched: {self.supervisor.latched['feedback']}")
         # A lockstep plant waits for every step, so a silent controller freezes the sample
         # clock; wall time tells the driver to take over with the safe state.
         if self.pending_since is None or \
@@ -212,12 +306,7 @@ class DriverNode(Node):
         self._drive(self._now_s(), self.last_index)
 
     def _drive(self, now: float, index: int) -> None:
-        was_watchdog = self.supervisor.watchdog_active
-        out = self.supervisor.output(now)
-        if self.supervisor.watchdog_active and not was_watchdog:
-            self.get_logger().warn(
-                f'watchdog: no current command for {self.supervisor.config.watchdog_timeout_s}'
-                ' s; ramping both currents to zero')
+        out = self._output(now)
         msg = ClutchCurrents(sample_index=index, clutch1_current_a=float(out[0]),
                              clutch2_current_a=float(out[1]))
         msg.header.stamp = stamp_from_seconds(now)
@@ -258,13 +347,13 @@ class DriverNode(Node):
                                       feedback.clutch1_current_a, feedback.clutch2_current_a,
                                       feedback.output_torque_nm, feedback.input_speed_rad_s,
                                       feedback.output_speed_rad_s)
-        if self.supervisor.last_feedback_s is None:
-            self.supervisor.last_feedback_s = now  # the silence clock starts with sending
+        # Before the bench's first answer the driver is waiting for it, which is no fault:
+        # the silence clock starts with the first valid feedback.
         before = set(self.supervisor.latched)
         self.supervisor.check_feedback(now)
         for kind in set(self.supervisor.latched) - before:
             self.get_logger().error(f'fault latched: {self.supervisor.latched[kind]}')
-        out = self.supervisor.output(now)
+        out = self._output(now)
         self.sequence += 1
         datagram = proto.encode_command(proto.Command(
             sequence=self.sequence, stamp_ns=time.monotonic_ns(),
@@ -295,15 +384,24 @@ class DriverNode(Node):
         sup = self.supervisor
         if sup.latched:
             level, message = DiagnosticStatus.ERROR, '; '.join(sup.latched.values())
+        elif self.qos_incompatible:
+            level = DiagnosticStatus.ERROR
+            message = 'incompatible QoS offered on ' + ', '.join(sorted(self.qos_incompatible))
         elif sup.watchdog_active:
             level, message = DiagnosticStatus.WARN, 'watchdog: no fresh current command'
         else:
             level, message = DiagnosticStatus.OK, 'ok' if sup.armed else 'idle (no command yet)'
+        if level == DiagnosticStatus.OK and self.backend == 'udp' and sup.last_feedback_s is None:
+            message = f'waiting for the bench controller at {self.bench[0]}:{self.bench[1]}'
         values = {'backend': self.backend, 'command_rate_hz': f'{rates[0]:.1f}',
                   'measurement_rate_hz': f'{rates[1]:.1f}',
                   'output_a': f'{sup.output_a[0]:.4f},{sup.output_a[1]:.4f}',
                   'faults': ','.join(sorted(sup.latched)) or 'none',
                   'watchdog_trips': str(sup.watchdog_trips), 'status_bits': str(sup.status()),
+                  'shift_active': str(sup.shift_active).lower(),
+                  'shift_expiries': str(sup.shift_expiries),
+                  'qos_incompatible': '; '.join(f'{k}: {v}' for k, v in
+                                                sorted(self.qos_incompatible.items())) or 'none',
                   **{k: str(v) for k, v in self.counts.items()}}
         if self.backend == 'udp':
             values.update(udp_lost=str(self.feedback_filter.lost),

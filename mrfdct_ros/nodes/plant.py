@@ -9,13 +9,17 @@ Clock modes:
   origin + k * dt; if it falls more than max_catch_up_steps behind it advances the physics
   over the gap without publishing it and counts the skipped samples.
 * lockstep: step k is published, then the plant waits for the coil_drive command with
-  sample_index k and advances; if none comes within lockstep_timeout_s (wall time) it holds
-  the previous command and counts a miss. Until the first command arrives it does not
-  advance (it republishes step 0), so a run starts the same however long discovery takes.
+  sample_index k and advances; if none comes within lockstep_timeout_s (wall time) it
+  advances with the coils at zero (the bench controller's rule for stale commands) and counts
+  a miss. Until the first command arrives it does not advance (it republishes step 0 every
+  0.1 s), so a run starts the same however long discovery takes.
+* realtime: no coil_drive command for command_timeout_s (wall) zeroes the coils, as the
+  bench controller does (docs/udp_protocol.md).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import fields
 
@@ -27,6 +31,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mrfdct_ros.nodes.common import (
+    RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
     parameter_values,
@@ -37,13 +42,18 @@ from mrfdct_ros.plant import BenchPlant, ParameterError, PlantParams
 
 __all__ = ['PlantNode', 'main']
 
-
+# lockstep, before the first command: how often step 0 is offered again, s
+_OFFER_PERIOD_S = 0.1
 
 def _parameter_specs() -> dict[str, tuple]:
     specs = {
         'clock_mode': ('lockstep', 'lockstep (reproducible, publishes /clock) or realtime', True),
-        'lockstep_timeout_s': (0.05, "wall time to wait for a step's command, s"),
-        'seed': (0, 'seed of every random draw (sensor noise)'),
+        'lockstep_timeout_s': (5.0, "lockstep: wall time to wait for a step's command before "
+                               'advancing it with the coils at zero (the bench rule), s'),
+        'command_timeout_s': (0.05, 'realtime: the bench controller rule of '
+                              'docs/udp_protocol.md: no coil_drive command for this long '
+                              '(wall) drives the coils to zero, s'),
+        'seed': (0, 'seed of every random draw (sensor noise), 0..2^32-1'),
         'publish_truth': (True, 'publish the ground-truth topic every step', True),
         'max_catch_up_steps': (50, 'realtime: most samples published in one timer tick'),
     }
@@ -63,6 +73,10 @@ def _validate(values: dict) -> str | None:
         return f"clock_mode: {values['clock_mode']!r} is not 'lockstep' or 'realtime'"
     if not values['lockstep_timeout_s'] > 0:
         return f"lockstep_timeout_s: must be positive, got {values['lockstep_timeout_s']}"
+    if not (math.isfinite(values['command_timeout_s']) and values['command_timeout_s'] > 0):
+        return f"command_timeout_s: must be positive, got {values['command_timeout_s']}"
+    if not 0 <= values['seed'] < 2**32:
+        return f"seed: must be within 0..2^32-1, got {values['seed']}"
     if values['max_catch_up_steps'] < 1:
         return f"max_catch_up_steps: must be at least 1, got {values['max_catch_up_steps']}"
     try:
@@ -84,8 +98,8 @@ class PlantNode(Node):
         self.lockstep = values['clock_mode'] == 'lockstep'
         self._build(values)
         self.measurement_pub = self.create_publisher(BenchMeasurement, 'raw_measurement',
-                                                     STREAM_QOS)
-        self.truth_pub = self.create_publisher(PlantTruth, 'truth', STREAM_QOS) \
+                                                     RECORDED_STREAM_QOS)
+        self.truth_pub = self.create_publisher(PlantTruth, 'truth', RECORDED_STREAM_QOS) \
             if values['publish_truth'] else None
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) \
             if self.lockstep else None
@@ -105,6 +119,8 @@ class PlantNode(Node):
     def _build(self, values: dict) -> None:
         self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))
         self.timeout_s = float(values['lockstep_timeout_s'])
+        self.command_timeout_s = float(values['command_timeout_s'])
+        self.last_command_wall = None
         self.held_command = np.zeros(2)
         self.started = False
         self.misses = 0
@@ -156,6 +172,7 @@ class PlantNode(Node):
             return
         if not self.lockstep:
             self.held_command = command
+            self.last_command_wall = time.monotonic()
             return
         if msg.sample_index != self.plant.step_index:
             self.stale += 1  # a late duplicate or a command for another step
@@ -165,20 +182,29 @@ class PlantNode(Node):
         self._advance(command)
 
     def _on_lockstep_timer(self) -> None:
-        if time.monotonic() - self._last_publish_wall < self.timeout_s:
-            return
+        idle_s = time.monotonic() - self._last_publish_wall
         if not self.started:
-            self._publish()  # nobody is driving yet: offer step 0 again, do not advance
+            # nobody is driving yet: offer step 0 again (for whoever joins), do not advance
+            if idle_s >= min(self.timeout_s, _OFFER_PERIOD_S):
+                self._publish()
+            return
+        if idle_s < self.timeout_s:
             return
         self.misses += 1
         if self.misses in (1, 10, 100) or self.misses % 1000 == 0:
             self.get_logger().warn(
                 f'step {self.plant.step_index}: no coil_drive command within '
-                f'{self.timeout_s} s; held the last one ({self.misses} misses so far)')
+                f'{self.timeout_s} s; coils driven to zero ({self.misses} misses so far)')
+        self.held_command = np.zeros(2)  # the bench controller's rule for a stale command
         self._advance(self.held_command)
 
     def _on_realtime_tick(self) -> None:
         now = time.monotonic()
+        if self.last_command_wall is not None and np.any(self.held_command != 0) and \
+                now - self.last_command_wall > self.command_timeout_s:
+            self.held_command = np.zeros(2)  # as the bench controller does (udp_protocol.md)
+            self.get_logger().warn(f'no coil_drive command for {self.command_timeout_s} s: '
+                                   'coils driven to zero')
         if self._origin_wall is None:
             self._origin_wall = now
             self._origin_stamp_ns = self.get_clock().now().nanoseconds
@@ -205,7 +231,16 @@ class PlantNode(Node):
     # --- services ------------------------------------------------------------------------
 
     def _on_reset(self, request, response):
-        self._build(parameter_values(self, self._specs))
+        values = parameter_values(self, self._specs)
+        error = _validate(values)
+        if error:  # validated on set already; a request must never take the node down
+            response.success, response.message = False, error
+            return response
+        try:
+            self._build(values)
+        except (ValueError, ParameterError) as exc:
+            response.success, response.message = False, f'reset refused: {exc}'
+            return response
         if self.lockstep:
             self._publish()
         response.success = True

@@ -22,6 +22,7 @@ from std_srvs.srv import Trigger
 from mrfdct_ros.control.scheduler import ScenarioError, ShiftScheduler, load_scenarios
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
+    RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
     parameter_values,
@@ -90,6 +91,7 @@ class ShiftSchedulerNode(Node):
         if self.autostart and self.autostart not in self.scenarios:
             raise ValueError(f'autostart_scenario: no scenario {self.autostart!r} in {path}')
         self.dt_s = float(values['dt_s'])
+        self.max_overlap_s = float(values['max_overlap_s'])
         self.scheduler = ShiftScheduler(
             dt_s=self.dt_s, gear=int(values['initial_gear']),
             idle_torque_nm=float(values['idle_torque_nm']),
@@ -103,7 +105,7 @@ class ShiftSchedulerNode(Node):
         self.next_time_s = 0.0             # time of the next reference to be computed
         self.shift_goal = None             # (goal handle, future) of the running Shift goal
         self.reference_pub = self.create_publisher(TorqueReference, 'torque_reference',
-                                                   STREAM_QOS)
+                                                   RECORDED_STREAM_QOS)
         self.gear_pub = self.create_publisher(GearState, 'gear_state', LATCHED_QOS)
         self.shift_results_pub = self.create_publisher(Shift.Result, 'shift_results', 50)
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
@@ -182,6 +184,8 @@ class ShiftSchedulerNode(Node):
         self._published_state, self._published_progress = state, progress
         msg = GearState(state=state[0], gear=state[1], target_gear=state[2],
                         shift_active=state[3], shift_progress=progress, scenario=state[4])
+        if state[3]:  # the driver ends the announcement after this, should this node die
+            msg.shift_time_left_s = s.shift_time_left_s(self.next_time_s) + self.max_overlap_s
         msg.header.stamp = stamp_from_seconds(self.next_time_s)
         self.gear_pub.publish(msg)
 

@@ -27,6 +27,7 @@ from mrfdct_ros.ident.model import LinearModel
 from mrfdct_ros.ident.model_msg import model_from_msg
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
+    RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
     parameter_values,
@@ -52,10 +53,10 @@ def _parameter_specs() -> dict[str, tuple]:
         'dt_nominal_s': (0.001, 'sample time, s', True),
         'dt_max_s': (0.05, 'largest dt taken from stamps, s', True),
         'stale_reference_s': (0.05, 'reference older than this (sample clock): command zero, s'),
-        'stale_measurement_s': (0.2, 'no measurement for this long (wall): command zero, s'),
+        'stale_measurement_s': (1.0, 'no measurement for this long (wall): command zero, s'),
         'wait_for_reference': (True, "hold a measurement until its step's reference arrives "
                                '(lockstep: reproducible)'),
-        'reference_wait_s': (0.25, 'longest such wait (wall), s'),
+        'reference_wait_s': (1.0, 'longest such wait (wall), s'),
         'state_every_n': (1, 'publish controller_state every n-th step (1: every step)', True),
         'gear1_inverse_model': ('', 'inverse model file for gear 1 (clutch 1)'),
         'gear2_inverse_model': ('', 'inverse model file for gear 2 (clutch 2)'),
@@ -138,7 +139,8 @@ class TorqueControllerNode(Node):
         self.last_index = -1
         self.last_commands = np.zeros(2)
         self.command_pub = self.create_publisher(ClutchCurrents, 'current_command', STREAM_QOS)
-        self.state_pub = self.create_publisher(ControllerState, 'controller_state', STREAM_QOS)
+        self.state_pub = self.create_publisher(ControllerState, 'controller_state',
+                                               RECORDED_STREAM_QOS)
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
                                  STREAM_QOS)
         self.create_subscription(TorqueReference, 'torque_reference', self._on_reference,
@@ -216,7 +218,9 @@ class TorqueControllerNode(Node):
                 now - self.last_measurement_wall > self.values['stale_measurement_s'] and \
                 self.values['enabled'] and np.any(self.last_commands != 0):
             self.get_logger().warn('measurements stopped: commanding zero current')
-            self._publish_command(self.last_index + 1, np.zeros(2), None)
+            # stamped with the step already answered: a lockstep plant must not take it as
+            # the answer to a step this node has not seen
+            self._publish_command(self.last_index, np.zeros(2), None)
 
     # --- control -------------------------------------------------------------------------
 

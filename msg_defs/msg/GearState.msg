@@ -14,5 +14,8 @@ uint8 state                # one of STATE_*
 uint8 gear                 # engaged gear; during a shift, the off-going gear (GEAR_*)
 uint8 target_gear          # gear being shifted to; equals gear when not shifting
 bool shift_active          # true while both clutches may legitimately carry torque
+float64 shift_time_left_s  # while shift_active: the longest the overlap may still last, s
+                           # (remaining handover + max overlap); the driver ends the
+                           # announcement after it (0: the driver's max_shift_announcement_s)
 float64 shift_progress     # 0..1 through the torque handover
 string scenario            # name of the running scenario, empty when none

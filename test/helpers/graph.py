@@ -11,6 +11,14 @@ from helpers import processes
 
 REPO = Path(__file__).resolve().parents[2]
 
+# A test process that answers lockstep steps itself can stall (garbage collection, a loaded CI
+# machine) for longer than the wall-clock takeover times. The driver then answers the waiting
+# steps, the plant runs ahead faster than the test's subscriptions take the samples, and the
+# test loses some. Tests in which the test process is the controller, and the takeover is not
+# what they test, start the nodes with these: a stall of the test only pauses the plant.
+PATIENT_PLANT = {'lockstep_timeout_s': 60.0}
+PATIENT_DRIVER = {'lockstep_command_timeout_s': 30.0}
+
 
 def node_command(executable, namespace='/bench', params_files=(), params=None):
     """Command line of lib/mrfdct_ros/<executable>, with config files from the source tree."""

@@ -1,80 +1,27 @@
 """Driver udp backend against a fake bench controller on 127.0.0.1 (no other address)."""
 
-import socket
-import threading
 import time
 
 import pytest
+from helpers.fake_bench import FakeBench
 from helpers.graph import Graph
 
 rclpy = pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents  # noqa: E402
 
-from mrfdct_ros.driver import udp_protocol as proto  # noqa: E402
 from mrfdct_ros.nodes.common import STREAM_QOS  # noqa: E402
-
-
-class FakeBench:
-    """Answers each command with feedback; behaviour switchable while running."""
-
-    def __init__(self):
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(('127.0.0.1', 0))
-        self.sock.settimeout(0.05)
-        self.port = self.sock.getsockname()[1]
-        self.commands, self.mode, self.sequence = [], 'normal', 0
-        self.running = True
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _feedback(self, command, torque=None):
-        self.sequence += 1
-        return proto.encode_feedback(proto.Feedback(
-            self.sequence, time.monotonic_ns(), command.clutch1_current_a,
-            command.clutch2_current_a, torque if torque is not None else 10.0 +
-            30.0 * command.clutch1_current_a, 150.0, 0.0))
-
-    def _run(self):
-        held = []
-        while self.running:
-            try:
-                data, peer = self.sock.recvfrom(256)
-            except TimeoutError:
-                continue
-            command = proto.decode_command(data)
-            self.commands.append(command)
-            if self.mode == 'silent':
-                continue
-            reply = self._feedback(command)
-            if self.mode == 'lossy_reordered':
-                # every third lost; pairs swapped (older one arrives second and is dropped)
-                if self.sequence % 3 == 0:
-                    continue
-                held.append(reply)
-                if len(held) == 2:
-                    for datagram in reversed(held):
-                        self.sock.sendto(datagram, peer)
-                    held = []
-                continue
-            if self.mode == 'corrupt':
-                reply = reply[:-1] + bytes([reply[-1] ^ 0xFF])
-            self.sock.sendto(reply, peer)
-
-    def close(self):
-        self.running = False
-        self.thread.join()
-        self.sock.close()
 
 
 @pytest.fixture
 def bench_graph(ros_env, tmp_path):
-    bench = FakeBench()
+    bench = FakeBench(tmp_path / 'fake_bench.log')
     g = Graph(ros_env, tmp_path)
     g.start('driver', 'driver', params_files=['driver.yaml'],
-            # The fake bench shares this process's GIL with the test's executor, so its
-            # replies can stall for tens of ms: a 0.3 s silence limit keeps the test honest.
-            # The same holds for this test's command publisher: a 0.3 s command watchdog.
+            # The fake bench is a process of its own, but on a loaded machine any process
+            # can be descheduled for tens of ms: a 0.3 s silence limit keeps the test honest.
+            # This test's command publisher shares its process with the recorders: a 0.3 s
+            # command watchdog.
             params={'backend': 'udp', 'bench_port': bench.port, 'diagnostics_period_s': 0.2,
                     'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3,
                     'watchdog_timeout_s': 0.3})
@@ -140,7 +87,7 @@ def test_corrupt_checksums_are_dropped_and_end_in_a_feedback_fault(bench_graph):
     # corrupt feedback is no feedback: the stale-feedback fault drives zero
     assert 'feedback' in diag_values(diagnostics)['faults']
     assert bench.commands[-1].clutch1_current_a == 0.0
-    assert bench.commands[-1].flags & proto.FLAG_SAFE_STATE
+    assert bench.commands[-1].flags & 1  # flags bit 0: the driver holds its safe state
 
 
 def test_silent_controller_faults_and_commands_go_to_zero(bench_graph):

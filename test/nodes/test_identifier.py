@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import Graph
+from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
 
 rclpy = pytest.importorskip('rclpy')
 from action_msgs.msg import GoalStatus  # noqa: E402
@@ -14,6 +14,7 @@ from mrfdct_interfaces.srv import StartCapture, StopCapture  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
 from mrfdct_ros.bags.reader import read_series, segments_from_bags  # noqa: E402
+from mrfdct_ros.demo.client import RECORD_QOS  # noqa: E402
 from mrfdct_ros.ident import LinearModel, Segment, fit_model  # noqa: E402
 from mrfdct_ros.ident.excitation import excitation_current  # noqa: E402
 from mrfdct_ros.ident.spec import load_specs  # noqa: E402
@@ -40,15 +41,17 @@ def identify(g, client, bags, spec_yaml, output):
 def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_path):
     g = Graph(ros_env, tmp_path)
     try:
+        # This process is the controller and keeps every sample it is sent: the plant waits
+        # for each answer however long this process stalls (the driver never takes over).
         measured = {}
         g.node.create_subscription(BenchMeasurement, '/bench/measurement',
-                                   lambda m: measured.setdefault(m.sample_index, m), STREAM_QOS)
+                                   lambda m: measured.setdefault(m.sample_index, m), RECORD_QOS)
         models = []
         g.node.create_subscription(StateSpaceModel, '/bench/models', models.append,
                                    LATCHED_QOS)
         pub = g.node.create_publisher(ClutchCurrents, '/bench/current_command', STREAM_QOS)
-        g.start('plant', 'plant', params_files=['plant.yaml'])
-        g.start('driver', 'driver', params_files=['driver.yaml'])
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
+        g.start('driver', 'driver', params_files=['driver.yaml'], params=PATIENT_DRIVER)
         g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
         assert g.spin_until(lambda: pub.get_subscription_count() > 0 and
                             g.node.count_publishers('/bench/measurement') > 0, 30), g.logs()
@@ -66,7 +69,7 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
             k = msg.sample_index
             if k < len(EXCITATION):
                 pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=EXCITATION[k]))
-        g.node.create_subscription(BenchMeasurement, '/bench/measurement', answer, STREAM_QOS)
+        g.node.create_subscription(BenchMeasurement, '/bench/measurement', answer, RECORD_QOS)
         assert g.spin_until(lambda: max(measured, default=0) >= len(EXCITATION) - 1, 120)
         g.spin_until(lambda: False, 1.0)
         stop = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),

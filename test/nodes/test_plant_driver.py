@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import Graph
+from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
 
 rclpy = pytest.importorskip('rclpy')
 from mrfdct_interfaces.msg import (  # noqa: E402
@@ -19,6 +19,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from std_msgs.msg import Bool  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
+from mrfdct_ros.demo.client import RECORD_QOS  # noqa: E402
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 
 STATUS = BenchMeasurement
@@ -28,7 +29,8 @@ class ScriptedController:
     """Answers each measurement k with command(k) (a callable) until stop_at.
 
     It starts answering only once its subscriptions and publisher have matched the nodes
-    (a lockstep plant waits at step 0 until then), so no sample is missed.
+    (a lockstep plant waits at step 0 until then), so no sample is missed. Its subscriptions
+    keep every sample of a run, however far this process falls behind.
     """
 
     def __init__(self, graph, command, stop_after=None):
@@ -40,9 +42,9 @@ class ScriptedController:
                                                STREAM_QOS)
         self.subs = [
             graph.node.create_subscription(BenchMeasurement, '/bench/measurement', self._on,
-                                           STREAM_QOS),
+                                           RECORD_QOS),
             graph.node.create_subscription(PlantTruth, '/bench/truth', self._on_truth,
-                                           STREAM_QOS)]
+                                           RECORD_QOS)]
         self.ready = False
 
     def _matched(self):
@@ -76,9 +78,12 @@ def graph(ros_env, tmp_path):
     graphs = []
 
     def make(plant_params=None, driver_params=None):
+        # The test is the controller: patient lockstep unless a test sets its own timeouts.
         g = Graph(ros_env, tmp_path)
-        g.start('plant', 'plant', params_files=['plant.yaml'], params=plant_params)
-        g.start('driver', 'driver', params_files=['driver.yaml'], params=driver_params)
+        g.start('plant', 'plant', params_files=['plant.yaml'],
+                params={**PATIENT_PLANT, **(plant_params or {})})
+        g.start('driver', 'driver', params_files=['driver.yaml'],
+                params={**PATIENT_DRIVER, **(driver_params or {})})
         graphs.append(g)
         return g
 
@@ -115,8 +120,8 @@ def test_command_reaches_the_plant_and_torque_comes_back(graph):
 def run_lockstep(env, log_dir, steps):
     g = Graph(env, log_dir)
     try:
-        g.start('plant', 'plant', params_files=['plant.yaml'])
-        g.start('driver', 'driver', params_files=['driver.yaml'])
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
+        g.start('driver', 'driver', params_files=['driver.yaml'], params=PATIENT_DRIVER)
         ctl = ScriptedController(g, lambda k: (0.8 + 0.6 * math.sin(k / 40.0) if k > 20
                                                else 0.0, 0.3 if k > 300 else 0.0))
         assert g.spin_until(lambda: ctl.last_index() >= steps, 60), g.logs()
@@ -159,8 +164,10 @@ def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
 def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # This test's scripted controller shares its process with the recorders, so under load
     # it can lag; generous timeouts keep the takeover from starting before the commands stop.
-    g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 2.0},
-              driver_params={'lockstep_command_timeout_s': 1.0, 'watchdog_timeout_s': 0.2})
+    # The takeover waits 3 s of wall time: a stall of this process before its last answer
+    # must not start it early (1 s was seen to be too short with two CPU burners).
+    g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 10.0},
+              driver_params={'lockstep_command_timeout_s': 3.0, 'watchdog_timeout_s': 0.2})
     ctl = ScriptedController(g, lambda k: (1.5, 0.0), stop_after=300)
     assert g.spin_until(lambda: ctl.answered == 300 and ctl.truth, 60), g.logs()
     stopped = ctl.last_answered
@@ -236,7 +243,8 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
 
 
 @pytest.mark.parametrize(('name', 'value', 'why'), [
-    ('torque_offset_nm', 500.0, 'out of range'), ('torque_gain', float('nan'), 'NaN')])
+    ('torque_offset_nm', 190.0, 'torque out of the sensor range'),
+    ('torque_gain', 0.001, 'torque stuck near zero while current flows')])
 def test_implausible_feedback_latches_a_sensor_fault(graph, name, value, why):
     g = graph()
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
@@ -250,6 +258,208 @@ def test_implausible_feedback_latches_a_sensor_fault(graph, name, value, why):
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
     assert final_truth(ctl, 'clutch1_coil_current_a') < 0.02
     assert 'fault latched' in g.logs()
+
+
+def set_driver_parameter(g, name, value):
+    client = g.node.create_client(SetParameters, '/bench/driver/set_parameters')
+    kind = {float: ('double_value', ParameterType.PARAMETER_DOUBLE),
+            str: ('string_value', ParameterType.PARAMETER_STRING)}[type(value)]
+    request = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+        type=kind[1], **{kind[0]: value}))])
+    return g.call(client, request).results[0]
+
+
+def test_unsafe_calibration_and_limits_are_refused_with_their_names(graph):
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 100, 60), g.logs()
+    for name, value, fragment in [
+            ('torque_gain', 0.0, 'a zero gain would hide the sensor'),
+            ('current_gain', float('nan'), 'must be finite'),
+            ('torque_offset_nm', float('inf'), 'must be finite'),
+            ('torque_offset_nm', 250.0, 'not within +-torque_limit_nm'),
+            ('clutch1_max_current_a', 5.0, 'above the coil maximum coil_max_current_a = 2.0'),
+            ('clutch2_max_current_a', 1e9, 'above the coil maximum'),
+            ('current_plausible_a', 1.9, 'must be above the coil maximum'),
+            ('watchdog_timeout_s', float('nan'), 'watchdog_timeout_s: must be positive')]:
+        result = set_driver_parameter(g, name, value)
+        assert not result.successful and name in result.reason and fragment in result.reason, \
+            (name, value, result.reason)
+    result = set_driver_parameter(g, 'coil_max_current_a', 3.0)
+    assert not result.successful and 'read-only' in result.reason
+    # the refused values changed nothing: the current is still the commanded 1.0 A
+    mark = ctl.last_index()
+    assert g.spin_until(lambda: ctl.last_index() >= mark + 100, 60)
+    assert final_truth(ctl, 'clutch1_coil_current_a') == pytest.approx(1.0, abs=0.05)
+    assert all(m.status & ~STATUS.STATUS_CURRENT_LIMITED == 0 for m in ctl.measurements)
+
+
+def samples_until(ctl, start_index, predicate):
+    """Samples from start_index to the first truth sample that satisfies predicate."""
+    hits = [t.sample_index for t in ctl.truth if t.sample_index >= start_index and predicate(t)]
+    return hits[0] - start_index if hits else None
+
+
+def coils_off(truth):
+    return max(truth.clutch1_coil_current_a, truth.clutch2_coil_current_a) < 0.01
+
+
+def test_emergency_stop_from_a_volatile_publisher_stops_the_bench(graph):
+    """What `ros2 topic pub /bench/emergency_stop std_msgs/msg/Bool '{data: true}'` offers."""
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    estop = g.node.create_publisher(Bool, '/bench/emergency_stop', 10)  # rclpy's default
+    assert g.spin_until(lambda: ctl.last_index() >= 200 and estop.get_subscription_count() > 0,
+                        60), g.logs()
+    estop.publish(Bool(data=True))
+    assert g.spin_until(
+        lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30), g.logs()
+    stopped = next(m.sample_index for m in ctl.measurements
+                   if m.status & STATUS.STATUS_EMERGENCY_STOP)
+    assert g.spin_until(lambda: ctl.last_index() >= stopped + 300, 60)
+    # 1.0 A ramps down at 2 A per safe_ramp_time_s (0.1 s): 50 ms, plus the coil's own lag
+    off = samples_until(ctl, stopped, coils_off)
+    print(f'[figure] volatile e-stop: coils below 0.01 A {off} samples after the stop')
+    assert off is not None and off <= 80, off
+    assert 'emergency stop asserted' in g.logs()
+
+
+def test_a_latched_emergency_stop_is_heard_at_start_up(ros_env, tmp_path):
+    g = Graph(ros_env, tmp_path)
+    try:
+        estop = g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)
+        estop.publish(Bool(data=True))  # before the driver exists
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
+        g.start('driver', 'driver', params_files=['driver.yaml'], params=PATIENT_DRIVER)
+        ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+        # the latched driver answers the plant's steps itself, with zero current
+        assert g.spin_until(lambda: ctl.last_index() >= 300 and len(ctl.truth) > 100, 60), \
+            g.logs()
+        assert all(m.status & STATUS.STATUS_EMERGENCY_STOP for m in ctl.measurements)
+        assert max(t.clutch1_coil_current_a for t in ctl.truth) < 0.01
+    finally:
+        g.close()
+
+
+def test_an_e_stop_offer_the_driver_cannot_hear_is_reported(graph):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    g = graph(driver_params={'diagnostics_period_s': 0.2})
+    diagnostics = []
+    g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    g.node.create_publisher(Bool, '/bench/emergency_stop', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    assert g.spin_until(lambda: 'incompatible QoS' in g.logs(), 30), g.logs()
+    assert '/bench/emergency_stop' in g.logs()
+
+    def reported():
+        status = diagnostics[-1].status[0] if diagnostics else None
+        return status is not None and status.level == DiagnosticStatus.ERROR and \
+            'emergency_stop' in status.message
+    assert g.spin_until(reported, 10)
+    values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    assert values['qos_incompatible'].startswith('emergency_stop: RELIABILITY')
+
+
+def test_a_dead_scheduler_ends_its_shift_announcement(ros_env, tmp_path):
+    """SIGKILL of the shift scheduler in the middle of an upshift: the interlock returns."""
+    import os
+    import signal
+
+    scenario = tmp_path / 'scenarios.yaml'
+    scenario.write_text('scenarios:\n  slow_upshift: {type: upshift_series, torques_nm: [40], '
+                        'handover_time_s: 1.0, hold_s: 0.3}\n')
+    g = Graph(ros_env, tmp_path)
+    try:
+        gear = []
+        g.node.create_subscription(GearState, '/bench/gear_state', gear.append, LATCHED_QOS)
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
+        g.start('driver', 'driver', params_files=['driver.yaml'], params=PATIENT_DRIVER)
+        scheduler = g.start('scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
+                            params={'scenario_file': scenario,
+                                    'autostart_scenario': 'slow_upshift'})
+        # a command source that overlaps the clutches whenever a shift is announced
+        ctl = ScriptedController(g, lambda k: (1.0, 1.0) if gear and gear[-1].shift_active
+                                 else (1.0, 0.0))
+        assert g.spin_until(lambda: gear and gear[-1].shift_active and
+                            gear[-1].shift_progress >= 0.2, 60), g.logs()
+        os.kill(scheduler.pid, signal.SIGKILL)
+        killed = ctl.last_index()
+        assert gear[-1].shift_time_left_s == pytest.approx(
+            (1.0 - gear[-1].shift_progress) + 0.05, abs=0.002)
+        assert g.spin_until(lambda: ctl.last_index() >= killed + 1500, 60), g.logs()
+        tie_up = next((m.sample_index for m in ctl.measurements
+                       if m.sample_index > killed and m.status & STATUS.STATUS_TIE_UP), None)
+        # The last announcement held for its time left (at most the 0.8 s of handover still
+        # to run plus the 0.05 s overlap margin); then the interlock trips in tie_up_time_s.
+        assert tie_up is not None and tie_up - killed <= 850 + 10 + 20, (tie_up, killed)
+        off = samples_until(ctl, tie_up, coils_off)
+        print(f'[figure] scheduler killed: tie-up {tie_up - killed} samples after the kill '
+              f'(time left announced {gear[-1].shift_time_left_s:.3f} s), coils below 0.01 A '
+              f'{off} samples later')
+        assert off is not None and off <= 150, off
+        assert 'shift announcement expired' in g.logs()
+    finally:
+        g.close()
+
+
+def test_a_dead_plant_is_a_feedback_fault(graph):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    g = graph(driver_params={'diagnostics_period_s': 0.2, 'sim_feedback_timeout_s': 0.5})
+    diagnostics = []
+    g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 200 and diagnostics, 60), g.logs()
+    plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
+    import time as _time
+    killed_at = _time.monotonic()
+    plant.kill()
+    plant.wait(10)
+
+    def faulted():
+        status = diagnostics[-1].status[0]
+        return status.level == DiagnosticStatus.ERROR and 'no plant sample' in status.message
+    assert g.spin_until(faulted, 10), g.logs()
+    print(f'[figure] plant killed: driver diagnostics ERROR after '
+          f'{_time.monotonic() - killed_at:.3f} s wall')
+    assert _time.monotonic() - killed_at < 0.5 + 0.2 + 1.0  # timeout + diagnostics period
+    g.procs.remove(plant)
+
+
+def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
+    """The bench controller's rule (docs/udp_protocol.md), so the second guard is testable."""
+    g = graph(plant_params={'clock_mode': 'realtime'})
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9, 60), \
+        g.logs()
+    driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
+    driver.kill()
+    driver.wait(10)
+    g.procs.remove(driver)
+    killed = ctl.truth[-1].sample_index
+    assert g.spin_until(lambda: ctl.truth[-1].sample_index >= killed + 1000, 30), g.logs()
+    # 50 ms without a command, then the coils decay through the freewheel diode (L/R 30 ms)
+    off = samples_until(ctl, killed, coils_off)
+    print(f'[figure] driver killed (realtime): coils below 0.01 A {off} samples later')
+    assert off is not None and off <= 300, off
+    assert 'coils driven to zero' in g.logs()
+
+
+def test_a_bad_seed_is_refused_and_plant_services_keep_the_node_running(graph):
+    g = graph()
+    client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
+    request = SetParameters.Request(parameters=[Parameter(name='seed', value=ParameterValue(
+        type=ParameterType.PARAMETER_INTEGER, integer_value=-1))])
+    result = g.call(client, request).results[0]
+    assert not result.successful and 'seed: must be within 0..2^32-1, got -1' in result.reason
+    for service in ('reset', 'reload'):
+        response = g.call(g.node.create_client(Trigger, f'/bench/plant/{service}'),
+                          Trigger.Request())
+        assert response.success, response.message
+    plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
+    assert plant.poll() is None
 
 
 def test_invalid_parameter_is_refused_with_its_name(graph):
