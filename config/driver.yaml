@@ -28,3 +28,4 @@
     local_address: 127.0.0.1
     local_port: 0
     command_rate_hz: 1000.0
+    max_datagrams_per_tick: 32    # most datagrams read per command tick (a flood cannot starve commands)

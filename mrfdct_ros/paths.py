@@ -6,11 +6,14 @@ The data is found with or without a ROS install.
 from __future__ import annotations
 
 import os
+import shutil
+import socket
 import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ['data_directories', 'find_data', 'write_text_atomic']
+__all__ = ['data_directories', 'find_data', 'owner_tag', 'remove_abandoned',
+           'write_text_atomic']
 
 _SOURCE_TREE = Path(__file__).resolve().parents[1]
 
@@ -37,14 +40,59 @@ def find_data(relative: str) -> Path:
                             + ', '.join(str(c) for c in candidates))
 
 
+def owner_tag() -> str:
+    """'<host>-<pid>-': names temporary files so that a later run can tell they are orphans."""
+    return f"{socket.gethostname().replace('-', '_')}-{os.getpid()}-"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's live process
+        return True
+    return True
+
+
+def remove_abandoned(directory: str | os.PathLike, prefix: str) -> list[Path]:
+    """Remove <prefix><owner_tag()>* entries whose owner process is gone; return them.
+
+    Only entries made on this host by a process that no longer exists count as abandoned
+    (a killed run); anything else, a live run's files included, is left alone.
+    """
+    directory, host = Path(directory), socket.gethostname().replace('-', '_')
+    removed = []
+    try:
+        entries = list(directory.glob(f'{prefix}{host}-*-*'))
+    except OSError:
+        return removed
+    for entry in entries:
+        pid = entry.name[len(prefix) + len(host) + 1:].split('-', 1)[0]
+        if not pid.isdigit() or _pid_alive(int(pid)):
+            continue
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+            removed.append(entry)
+        except OSError:
+            pass
+    return removed
+
+
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write text to path through a temporary file in its folder renamed into place.
 
-    Readers never see half a file, and a failed write leaves nothing behind.
+    Readers never see half a file, and a failed write leaves nothing behind; the temporary
+    files of writers that were killed on the way are removed.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.', dir=path.parent)
+    remove_abandoned(path.parent, f'.{path.name}.')
+    handle, temporary = tempfile.mkstemp(prefix=f'.{path.name}.{owner_tag()}',
+                                         dir=path.parent)
     try:
         with os.fdopen(handle, 'w') as stream:
             stream.write(text)

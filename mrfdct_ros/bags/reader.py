@@ -83,8 +83,30 @@ def _open(paths: list[Path]) -> AnyReader:
         reader = AnyReader(paths, default_typestore=make_typestore())
         reader.open()
     except Exception as exc:  # noqa: BLE001  (rosbags raises many kinds; name file and reason)
-        raise BagError(f'{", ".join(map(str, paths))}: cannot read bag ({exc})') from None
+        raise BagError(f'{", ".join(map(str, paths))}: cannot read bag '
+                       f'({_reason(exc)})') from None
     return reader
+
+
+def _reason(exc: BaseException) -> str:
+    """One line that says what is wrong with a bag, in rosbag2's terms, not Python's."""
+    chain, link = [], exc
+    while link is not None and len(chain) < 10:  # rosbags wraps its readers' errors
+        chain.append(link)
+        link = link.__cause__ or link.__context__
+    cause = next((c for c in chain if getattr(c, 'problem', None) is not None or
+                  isinstance(c, (KeyError, TypeError, AttributeError))), None)
+    problem = getattr(cause, 'problem', None)
+    mark = getattr(cause, 'problem_mark', None)
+    if problem is not None:  # a YAML syntax error in metadata.yaml
+        where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        return f'metadata.yaml is not valid YAML{where}: {problem}'
+    if isinstance(cause, KeyError):
+        return f'metadata.yaml lacks the key {cause.args[0]!r}'
+    if isinstance(cause, (TypeError, AttributeError)) and \
+            any('metadata' in str(c) for c in chain):
+        return 'metadata.yaml does not have the rosbag2 layout (a field has the wrong type)'
+    return ' '.join(str(exc).split())
 
 
 CHUNK_MESSAGES = 65536  # raw messages buffered per topic before they are decoded

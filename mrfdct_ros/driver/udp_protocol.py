@@ -108,7 +108,15 @@ def decode_feedback(data: bytes) -> Feedback:
 
 
 class SequenceFilter:
-    """Accept only datagrams newer than the last accepted one (32-bit wrap-around aware)."""
+    """Accept only datagrams newer than the last accepted one (32-bit wrap-around aware).
+
+    Resynchronisation: when RESYNC_RUN valid datagrams in a row are all refused as old but
+    follow one another (each one more than the one before, as a restarted bench controller's
+    or one after a stray far-ahead sequence number would), the newest becomes the reference
+    and is accepted; this is counted in resyncs. A lone reordered datagram never resyncs.
+    """
+
+    RESYNC_RUN = 20
 
     def __init__(self):
         """Nothing seen yet."""
@@ -116,6 +124,9 @@ class SequenceFilter:
         self.accepted = 0
         self.dropped_old = 0
         self.lost = 0
+        self.resyncs = 0
+        self._refused_run = 0
+        self._refused_last: int | None = None
 
     def accept(self, sequence: int) -> bool:
         """True for a new datagram; duplicates and reordered older ones are dropped."""
@@ -123,8 +134,16 @@ class SequenceFilter:
             ahead = (sequence - self.last) & 0xFFFFFFFF
             if ahead == 0 or ahead >= 0x80000000:
                 self.dropped_old += 1
-                return False
+                follows = self._refused_last is not None and \
+                    (sequence - self._refused_last) & 0xFFFFFFFF == 1
+                self._refused_run = self._refused_run + 1 if follows else 1
+                self._refused_last = sequence
+                if self._refused_run < self.RESYNC_RUN:
+                    return False
+                self.resyncs += 1
+                ahead = 1
             self.lost += ahead - 1
+        self._refused_run, self._refused_last = 0, None
         self.last = sequence
         self.accepted += 1
         return True

@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from mrfdct_ros.ident.signals import Segment
+from mrfdct_ros.paths import owner_tag, remove_abandoned
 
-__all__ = ['SegmentStore', 'StoredSegment']
+__all__ = ['STORE_PREFIX', 'SegmentStore', 'StoredSegment']
+
+STORE_PREFIX = 'mrfdct-segments-'
 
 
 class StoredSegment:
@@ -69,7 +72,10 @@ class SegmentStore:
 
     def __init__(self, directory: str | Path | None = None):
         """Make the folder under directory (default: the system's temporary folder)."""
-        self.root = Path(tempfile.mkdtemp(prefix='mrfdct-segments-', dir=directory))
+        # a store left by a killed run (this host, its process gone) is removed first
+        remove_abandoned(directory if directory is not None else tempfile.gettempdir(),
+                         STORE_PREFIX)
+        self.root = Path(tempfile.mkdtemp(prefix=STORE_PREFIX + owner_tag(), dir=directory))
         self.files: list = []
         self.count = 0
 

@@ -58,6 +58,8 @@ _UDP = {
     'local_address': ('127.0.0.1', 'local address to bind (udp backend)', True),
     'local_port': (0, 'local UDP port, 0 = any (udp backend)', True),
     'command_rate_hz': (1000.0, 'command datagram rate (udp backend), Hz', True),
+    'max_datagrams_per_tick': (32, 'udp: most datagrams read per command tick; the rest wait '
+                               '(a flood cannot starve the commands)', True),
 }
 
 
@@ -109,6 +111,8 @@ def _validate(values: dict) -> str | None:
             return f'{key}: must be positive and finite, got {values[key]}'
     if not values['command_rate_hz'] > 0:
         return 'command_rate_hz: must be positive'
+    if not 1 <= values['max_datagrams_per_tick'] <= 10000:
+        return f"max_datagrams_per_tick: must be 1..10000, got {values['max_datagrams_per_tick']}"
     if not 0 <= values['bench_port'] < 65536 or not 0 <= values['local_port'] < 65536:
         return 'bench_port/local_port: must be 0..65535'
     return None
@@ -321,12 +325,14 @@ class DriverNode(Node):
         self.sock.setblocking(False)
         self.sequence = 0
         self.feedback_filter = proto.SequenceFilter()
+        self.max_datagrams = int(values['max_datagrams_per_tick'])
+        self.bench_status = 0  # status field of the latest accepted feedback
         self.hardware_id = f'udp:{self.bench[0]}:{self.bench[1]}'
         self.create_timer(1.0 / float(values['command_rate_hz']), self._on_udp_tick)
 
     def _on_udp_tick(self) -> None:
         now = time.monotonic()
-        while True:
+        for _ in range(self.max_datagrams):
             try:
                 data = self.sock.recv(256)
             except BlockingIOError:
@@ -341,8 +347,18 @@ class DriverNode(Node):
                 self.counts['udp_bad'] += 1
                 self.get_logger().debug(f'dropped datagram: {exc}')
                 continue
+            resyncs = self.feedback_filter.resyncs
             if not self.feedback_filter.accept(feedback.sequence):
                 continue
+            if self.feedback_filter.resyncs != resyncs:
+                self.get_logger().warn(
+                    f'udp: resynchronised to feedback sequence {feedback.sequence} after '
+                    f'{proto.SequenceFilter.RESYNC_RUN} consecutive datagrams older than the '
+                    'last accepted one')
+            if feedback.status != self.bench_status:
+                self.get_logger().warn(f'bench controller status 0x{feedback.status:08x}'
+                                       if feedback.status else 'bench controller status ok')
+                self.bench_status = feedback.status
             self._publish_measurement(self.get_clock().now().to_msg(), feedback.sequence,
                                       feedback.clutch1_current_a, feedback.clutch2_current_a,
                                       feedback.output_torque_nm, feedback.input_speed_rad_s,
@@ -391,6 +407,9 @@ class DriverNode(Node):
             level, message = DiagnosticStatus.WARN, 'watchdog: no fresh current command'
         else:
             level, message = DiagnosticStatus.OK, 'ok' if sup.armed else 'idle (no command yet)'
+        if level == DiagnosticStatus.OK and self.backend == 'udp' and self.bench_status:
+            level = DiagnosticStatus.WARN
+            message = f'bench controller reports status 0x{self.bench_status:08x}'
         if level == DiagnosticStatus.OK and self.backend == 'udp' and sup.last_feedback_s is None:
             message = f'waiting for the bench controller at {self.bench[0]}:{self.bench[1]}'
         values = {'backend': self.backend, 'command_rate_hz': f'{rates[0]:.1f}',
@@ -405,7 +424,9 @@ class DriverNode(Node):
                   **{k: str(v) for k, v in self.counts.items()}}
         if self.backend == 'udp':
             values.update(udp_lost=str(self.feedback_filter.lost),
-                          udp_reordered=str(self.feedback_filter.dropped_old))
+                          udp_reordered=str(self.feedback_filter.dropped_old),
+                          udp_resyncs=str(self.feedback_filter.resyncs),
+                          bench_status=f'0x{self.bench_status:08x}')
         status = DiagnosticStatus(level=level, name='mrfdct_ros: driver', message=message,
                                   hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])

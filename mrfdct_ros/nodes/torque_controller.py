@@ -95,6 +95,10 @@ def _validate(values: dict) -> str | None:
         if not values[key] > 0:
             return f'{key}: must be positive, got {values[key]}'
     for gear in (1, 2):
+        tracking = values[f'gear{gear}.tracking_gain']
+        if not (np.isfinite(tracking) and tracking >= 0):
+            return (f'gear{gear}.tracking_gain: must be 0 (auto: ki/kp) or positive, '
+                    f'got {tracking}')
         try:
             _gains(values, gear)
         except ValueError as exc:
@@ -123,14 +127,9 @@ class TorqueControllerNode(Node):
         for gear in (1, 2):
             path = values[f'gear{gear}_inverse_model']
             if path:
-                try:
-                    model = LinearModel.load(path)
-                except IdentificationError as exc:
-                    raise ValueError(f'gear{gear}_inverse_model: {exc}') from None
-                error = self.core.set_model(gear, model)
+                error = self._load_model(gear, path)
                 if error:
-                    raise ValueError(f'gear{gear}_inverse_model: {error}')
-                self.get_logger().info(f'gear {gear} feedforward: {model.model_id} ({path})')
+                    raise ValueError(error)
         self.references: dict[int, TorqueReference] = {}
         self.latest_reference: TorqueReference | None = None
         self.pending: BenchMeasurement | None = None
@@ -149,9 +148,27 @@ class TorqueControllerNode(Node):
         self.create_timer(0.02, self._on_timer)
         self.get_logger().info(f"torque controller ready: mode {values['mode']}")
 
+    def _load_model(self, gear: int, path: str) -> str | None:
+        """Load and install an inverse model file; an error text, or None when installed."""
+        try:
+            model = LinearModel.load(path)
+        except IdentificationError as exc:
+            return f'gear{gear}_inverse_model: {exc}'
+        error = self.core.set_model(gear, model)
+        if error:
+            return f'gear{gear}_inverse_model: {error}'
+        self.get_logger().info(f'gear {gear} feedforward: {model.model_id} ({path})')
+        return None
+
     def _validate_and_apply(self, values: dict) -> str | None:
         error = _validate(values)
         if error is None and self.core is not None:
+            for gear in (1, 2):  # a live set of a model file loads it, or is refused
+                path = values[f'gear{gear}_inverse_model']
+                if path and path != self.values[f'gear{gear}_inverse_model']:
+                    error = self._load_model(gear, path)
+                    if error:
+                        return error
             previous = self.values
             self.values = values
             if values['mode'] != previous['mode']:

@@ -190,6 +190,22 @@ def test_unreadable_metadata_is_named(tmp_path, mixed_bag, change, reason):
     assert str(bag) in str(info.value) and reason in str(info.value)
 
 
+@pytest.mark.parametrize('text, reason', [
+    ('rosbag2_bagfile_information:\n  version: 5\n  relative_file_paths: [\n',
+     'metadata.yaml is not valid YAML at line 4, column 1: expected the node content'),
+    ('\t\tfoo: [bar\n', 'metadata.yaml is not valid YAML at line 1, column 1: found character'),
+    ('rosbag2_bagfile_information: 7\n', 'metadata.yaml does not have the rosbag2 layout'),
+])
+def test_corrupt_metadata_text_is_refused_in_one_line(tmp_path, mixed_bag, text, reason):
+    bag = tmp_path / 'corrupt'
+    shutil.copytree(mixed_bag, bag)
+    (bag / 'metadata.yaml').write_text(text)
+    with pytest.raises(BagError, match='cannot read bag') as info:
+        read_series(bag, {'cmd': '/cmd:data'})
+    message = str(info.value)
+    assert reason in message and '\n' not in message and 'object is not' not in message
+
+
 def test_a_custom_type_known_only_from_the_mcap_embedding(tmp_path):
     store = get_typestore(Stores.ROS2_JAZZY)
     store.register(get_types_from_msg(

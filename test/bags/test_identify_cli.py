@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers.bag_messages import measurement
+from helpers.bag_messages import measurement, slow_bag
 
 from mrfdct_ros.bags.writer import BagWriter
 from mrfdct_ros.ident import LinearModel
@@ -76,3 +76,46 @@ def test_failures_exit_1_with_one_line_and_write_nothing(bags, tmp_path, extra, 
 def test_help_explains_the_field_mapping():
     result = run('--help')
     assert result.returncode == 0 and 'CHANNEL=/TOPIC:PATH' in result.stdout
+
+
+def test_a_killed_run_leaves_nothing_that_the_next_run_keeps(tmp_path):
+    """SIGKILL while reading: the next run removes the orphaned store; live runs' files stay."""
+    import os
+    import signal
+    import socket
+    import time
+
+    slow_bag(tmp_path / 'slow')
+    work = tmp_path / 'work'
+    work.mkdir()
+    args = [str(CLI), str(tmp_path / 'slow'), '--spec', 'gear1_forward_paper', '--time-source',
+            'log', '--field', 'clutch1_current_a=/temperature:temperature', '--field',
+            'output_torque_nm=/temperature:variance', '-o', str(tmp_path / 'model.yaml'),
+            '--work-dir', str(work), '--no-progress']
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while not list(work.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    (orphan,) = work.iterdir()
+    assert orphan.name.startswith(f'mrfdct-segments-{socket.gethostname().replace("-", "_")}'
+                                  f'-{proc.pid}-')
+    # a killed model writer's temporary file, and a live process's (this test's), side by side
+    host = socket.gethostname().replace('-', '_')
+    dead_temp = tmp_path / f'.model.yaml.{host}-{proc.pid}-abcd'
+    live_temp = tmp_path / f'.model.yaml.{host}-{os.getpid()}-abcd'
+    dead_temp.write_text('half a model')
+    live_temp.write_text('being written')
+    result = run(bags_for_cleanup(tmp_path), '--spec', 'gear1_forward_best', '-o',
+                 tmp_path / 'model.yaml', '--work-dir', work)
+    assert result.returncode == 0, result.stderr
+    assert list(work.iterdir()) == []
+    assert not dead_temp.exists() and live_temp.exists()
+
+
+def bags_for_cleanup(root):
+    path = root / 'excitation'
+    bench_bag(path, excitation_current(10.0, seed=4), seed=4)
+    return path

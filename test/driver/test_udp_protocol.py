@@ -35,3 +35,24 @@ def test_sequence_filter_drops_old_and_counts_lost():
     assert f.lost == 2 and f.dropped_old == 2
     f = proto.SequenceFilter()
     assert f.accept(0xFFFFFFFF) and f.accept(0)  # wraps around
+
+
+def test_sequence_filter_resynchronises_after_a_run_of_old_datagrams_in_sequence():
+    from mrfdct_ros.driver.udp_protocol import SequenceFilter
+
+    f = SequenceFilter()
+    assert f.accept(100) and f.accept(100 + 2**31 - 1)  # a stray far ahead, still "new"
+    refused = [f.accept(101 + k) for k in range(SequenceFilter.RESYNC_RUN - 1)]
+    assert not any(refused) and f.resyncs == 0
+    assert f.accept(100 + SequenceFilter.RESYNC_RUN) and f.resyncs == 1  # the 20th resyncs
+    assert f.accept(101 + SequenceFilter.RESYNC_RUN)
+    # reordered singles never resync: each old one is followed by accepted new ones
+    g = SequenceFilter()
+    for k in range(0, 200, 2):
+        assert g.accept(k + 1)
+        assert not g.accept(k)
+    assert g.resyncs == 0 and g.dropped_old == 100
+    # old datagrams that do not follow one another never resync either
+    h = SequenceFilter()
+    h.accept(1000)
+    assert not any(h.accept(k * 7 % 900) for k in range(100)) and h.resyncs == 0

@@ -7,8 +7,8 @@ replies, and it encodes and decodes with its own code written from the document,
 driver's codec under test.
 
 Run: python fake_bench.py TAP_PORT. It prints its command port and its control port, one per
-line. A control datagram b'mode NAME' switches behaviour (normal, silent, lossy_reordered,
-corrupt) and is acknowledged with b'ok NAME'.
+line. A control datagram b'mode NAME' switches behaviour (one of MODES) and is acknowledged
+with b'ok NAME'.
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ from pathlib import Path
 
 __all__ = ['FakeBench', 'ReceivedCommand', 'crc32_ieee', 'feedback_datagram', 'parse_command']
 
-MODES = ('normal', 'silent', 'lossy_reordered', 'corrupt')
+MODES = ('normal', 'silent', 'lossy_reordered', 'corrupt', 'jump', 'status')
+# jump: one reply 2^31 - 1 ahead of the previous one, then the normal count again
+# status: replies carry status 0x5 (a bench controller reporting a problem)
 
 
 def crc32_ieee(data: bytes) -> int:
@@ -144,9 +146,14 @@ def _serve(tap_port: int) -> None:
         if command is None or mode == 'silent':
             continue
         sequence += 1
-        reply = feedback_datagram(sequence, time.monotonic_ns(), command.clutch1_current_a,
-                                  command.clutch2_current_a,
-                                  10.0 + 30.0 * command.clutch1_current_a, 150.0, 0.0)
+        stray = mode == 'jump'
+        if stray:
+            mode = 'normal'
+        # 2^31 - 1 ahead of the previous reply: as far ahead as still counts as new
+        reply = feedback_datagram(sequence + (2**31 - 2 if stray else 0), time.monotonic_ns(),
+                                  command.clutch1_current_a, command.clutch2_current_a,
+                                  10.0 + 30.0 * command.clutch1_current_a, 150.0, 0.0,
+                                  status=5 if mode == 'status' else 0)
         if mode == 'lossy_reordered':
             # every third lost; pairs swapped (the older one arrives second and is dropped)
             if sequence % 3 == 0:

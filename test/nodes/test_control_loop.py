@@ -204,6 +204,25 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         assert g.spin_until(lambda: states[-1].model_id == 'gear1_hot_swapped', 20), g.logs()
         assert before > 0.1 and abs(states[-1].clutch1_command_a - before) < 0.05  # no bump
         assert not states[-1].saturated
+        # a live set of the model file parameter loads the file, or is refused naming it
+        client = g.node.create_client(SetParameters, '/bench/torque_controller/set_parameters')
+
+        def set_parameter(name, **value):
+            kind = ParameterType.PARAMETER_STRING if 'string_value' in value else \
+                ParameterType.PARAMETER_DOUBLE
+            return g.call(client, SetParameters.Request(parameters=[Parameter(
+                name=name, value=ParameterValue(type=kind, **value))])).results[0]
+        result = set_parameter('gear1_inverse_model', string_value=str(tmp_path / 'none.yaml'))
+        assert not result.successful and 'gear1_inverse_model' in result.reason \
+            and 'none.yaml' in result.reason
+        gear1.model_id = 'gear1_from_parameter'
+        gear1.save(tmp_path / 'gear1_from_parameter.yaml')
+        result = set_parameter('gear1_inverse_model',
+                               string_value=str(tmp_path / 'gear1_from_parameter.yaml'))
+        assert result.successful, result.reason
+        assert g.spin_until(lambda: states[-1].model_id == 'gear1_from_parameter', 20), g.logs()
+        result = set_parameter('gear1.tracking_gain', double_value=-1.0)
+        assert not result.successful and 'gear1.tracking_gain: must be 0' in result.reason
         # the scheduler dies: references go stale, the controller commands zero
         scheduler = next(p for p in g.procs if p.log_path.name == 'scheduler.log')
         processes.stop(scheduler)

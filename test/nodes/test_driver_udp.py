@@ -1,5 +1,6 @@
 """Driver udp backend against a fake bench controller on 127.0.0.1 (no other address)."""
 
+import socket
 import time
 
 import pytest
@@ -13,16 +14,24 @@ from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents  # noqa: E402
 from mrfdct_ros.nodes.common import STREAM_QOS  # noqa: E402
 
 
+def free_udp_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
 @pytest.fixture
 def bench_graph(ros_env, tmp_path):
     bench = FakeBench(tmp_path / 'fake_bench.log')
     g = Graph(ros_env, tmp_path)
+    g.driver_port = free_udp_port()
     g.start('driver', 'driver', params_files=['driver.yaml'],
             # The fake bench is a process of its own, but on a loaded machine any process
             # can be descheduled for tens of ms: a 0.3 s silence limit keeps the test honest.
             # This test's command publisher shares its process with the recorders: a 0.3 s
             # command watchdog.
             params={'backend': 'udp', 'bench_port': bench.port, 'diagnostics_period_s': 0.2,
+                    'local_port': g.driver_port,
                     'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3,
                     'watchdog_timeout_s': 0.3})
     measurements, diagnostics = [], []
@@ -101,3 +110,67 @@ def test_silent_controller_faults_and_commands_go_to_zero(bench_graph):
         lambda: diagnostics and diagnostics[-1].status[0].level == DiagnosticStatus.ERROR, 5)
     assert 'no feedback for' in diagnostics[-1].status[0].message
     assert 'fault latched' in g.logs()
+
+
+def test_a_stray_far_ahead_sequence_number_is_resynchronised(bench_graph):
+    g, bench, measurements, diagnostics, pub = bench_graph
+    command_for(g, pub, 1.0, 0.5)
+    bench.mode = 'jump'  # one datagram 2^31 - 1 ahead: every later one looks old
+    count = len(measurements)
+    command_for(g, pub, 1.0, 1.0)
+    # the documented rule: 20 consecutive refused datagrams in sequence resynchronise
+    assert len(measurements) > count + 100, 'feedback did not come back without a reset'
+    assert g.spin_until(lambda: diagnostics and diag_values(diagnostics)['udp_resyncs'] == '1',
+                        5), str(diag_values(diagnostics))
+    assert 'resynchronised' in g.logs()
+
+
+def test_the_bench_status_field_reaches_the_diagnostics(bench_graph):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    g, bench, measurements, diagnostics, pub = bench_graph
+    bench.mode = 'status'
+    command_for(g, pub, 0.5, 0.5)
+    assert g.spin_until(lambda: diagnostics and
+                        diagnostics[-1].status[0].level == DiagnosticStatus.WARN, 5), g.logs()
+    assert diagnostics[-1].status[0].message == 'bench controller reports status 0x00000005'
+    assert diag_values(diagnostics)['bench_status'] == '0x00000005'
+
+
+FLOOD = """
+import socket, sys, time
+target, sent, started = ('127.0.0.1', int(sys.argv[1])), 0, time.monotonic()
+with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as flood:
+    while sent < 150_000 and time.monotonic() - started < 3.0:
+        try:
+            flood.sendto(b'garbage datagram', target)
+        except OSError:
+            pass
+        sent += 1
+print(sent, time.monotonic() - started)
+"""
+
+
+def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
+    """150 000 bad datagrams as fast as one process sends them, to 127.0.0.1 only."""
+    import subprocess
+    import sys
+
+    g, bench, measurements, diagnostics, pub = bench_graph
+    command_for(g, pub, 0.5, 0.5)
+    first = len(bench.commands)
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(g.driver_port)],
+                             stdout=subprocess.PIPE, text=True)
+    while flood.poll() is None:
+        command_for(g, pub, 0.5, 0.05)
+    sent, flooded_s = flood.stdout.read().split()
+    flood.stdout.close()
+    command_for(g, pub, 0.5, 0.3)
+    stamps = [c.stamp_ns for c in bench.commands[first:]]
+    gap_ms = max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) / 1e6
+    print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, largest gap '
+          f'between command datagrams {gap_ms:.1f} ms (500 Hz: 2 ms)')
+    assert int(sent) == 150_000
+    # unbounded reading was measured at 31 ms for a third of this flood; 2 ms is one period
+    assert gap_ms < 25.0
+    assert g.spin_until(lambda: int(diag_values(diagnostics)['udp_bad']) > 1000, 5)

@@ -4,6 +4,7 @@ import time
 
 import numpy as np
 import pytest
+from helpers.bag_messages import slow_bag
 from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
 
 rclpy = pytest.importorskip('rclpy')
@@ -108,26 +109,6 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         assert not (tmp_path / 'refused').exists()
     finally:
         g.close()
-
-
-def slow_bag(path, n=300_000):
-    """Temperatures with frame ids of 100 lengths, so the read takes seconds.
-
-    That is too many layouts for the vectorised decoder: rosbags decodes them one by one.
-    """
-    from mrfdct_ros.bags import make_typestore
-    from mrfdct_ros.bags.writer import BagWriter
-
-    typestore = make_typestore()
-    types = typestore.types
-    raws = [bytes(typestore.serialize_cdr(types['sensor_msgs/msg/Temperature'](
-        header=types['std_msgs/msg/Header'](stamp=types['builtin_interfaces/msg/Time'](
-            sec=0, nanosec=0), frame_id='x' * j), temperature=float(j), variance=0.0),
-        'sensor_msgs/msg/Temperature')) for j in range(100)]
-    with BagWriter(path) as bag:
-        for k in range(n):
-            bag.write('/temperature', 'sensor_msgs/msg/Temperature', 10**9 + k * 10**6,
-                      raws[k % 100])
 
 
 def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
