@@ -14,6 +14,7 @@
     safe_ramp_time_s: 0.1         # from the limit to zero, at most
     tie_up_threshold_a: 0.3       # both clutches above this outside an announced shift: fault
     tie_up_time_s: 0.01
+    command_index_window: 1000    # a command answers one of the latest measurements, or is refused
     torque_limit_nm: 199.0        # sensor range: beyond it the reading is implausible
     current_plausible_a: 3.0
     feedback_timeout_s: 0.05      # udp: no feedback for longer: fault

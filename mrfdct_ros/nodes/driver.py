@@ -69,6 +69,10 @@ def _parameter_specs() -> dict[str, tuple]:
              'lockstep_command_timeout_s': (
                  2.0, 'sim: wall time a measured step may wait for its command before the '
                  'driver treats the controller as silent, s'),
+             'command_index_window': (
+                 1000, 'a command must carry the sample_index of one of the latest this many '
+                 'measurements (or the next one); others come from a source that does not '
+                 'close the loop and are refused, samples', True),
              'sim_feedback_timeout_s': (
                  1.0, 'sim: wall time without a plant sample, once the plant has answered, '
                  'after which a feedback fault latches (the sample clock stops with the '
@@ -106,6 +110,8 @@ def _validate(values: dict) -> str | None:
     if abs(values['torque_offset_nm']) >= config.torque_limit_nm:
         return (f"torque_offset_nm: {values['torque_offset_nm']} N*m is not within "
                 f'+-torque_limit_nm ({config.torque_limit_nm} N*m)')
+    if not 1 <= values['command_index_window'] <= 10**7:
+        return f"command_index_window: must be 1..10^7, got {values['command_index_window']}"
     for key in ('lockstep_command_timeout_s', 'sim_feedback_timeout_s'):
         if not (math.isfinite(values[key]) and values[key] > 0):
             return f'{key}: must be positive and finite, got {values[key]}'
@@ -130,7 +136,13 @@ class DriverNode(Node):
         self.backend = values['backend']
         self.supervisor = SafetySupervisor(_safety_config(values))
         self.calibration = {k: float(values[k]) for k in _CALIBRATION}
-        self.counts = {'commands': 0, 'measurements': 0, 'duplicates': 0, 'udp_bad': 0}
+        self.counts = {'commands': 0, 'measurements': 0, 'duplicates': 0, 'udp_bad': 0,
+                       'foreign_commands': 0, 'command_conflicts': 0}
+        self.command_window = int(values['command_index_window'])
+        self.latest_measurement_index: int | None = None
+        self._last_command = (None, 0.0, 0.0)  # (sample_index, clutch1, clutch2)
+        self._source_marks = (0, 0)  # counts at the last diagnostics
+        self._source_log_wall = -float('inf')
         self._rate_mark = (time.monotonic(), 0, 0)
         self._rates = (0.0, 0.0)
         self.last_index = None
@@ -194,7 +206,29 @@ class DriverNode(Node):
             return self.last_sample_s
         return time.monotonic()
 
+    def _source_problem(self, text: str) -> None:
+        if time.monotonic() - self._source_log_wall > 1.0:  # at most once a second
+            self._source_log_wall = time.monotonic()
+            self.get_logger().error(text)
+
     def _on_command(self, msg: ClutchCurrents) -> None:
+        # One closed loop drives the coils: a command answers a recent measurement. Anything
+        # else (a second publisher, `ros2 topic pub`) is refused and reported.
+        latest, k = self.latest_measurement_index, msg.sample_index
+        if latest is None or not latest - self.command_window <= k <= latest + 1:
+            self.counts['foreign_commands'] += 1
+            self._source_problem(
+                f'current_command for sample {k} refused: not one of the latest '
+                f'{self.command_window} measurements (latest {latest}); a second command '
+                f'source? ({self.counts["foreign_commands"]} refused so far)')
+            return
+        index, c1, c2 = self._last_command
+        if k == index and (msg.clutch1_current_a, msg.clutch2_current_a) != (c1, c2):
+            self.counts['command_conflicts'] += 1
+            self._source_problem(
+                f'two different current commands for sample {k}: more than one command '
+                f'source ({self.counts["command_conflicts"]} conflicts so far)')
+        self._last_command = (k, msg.clutch1_current_a, msg.clutch2_current_a)
         self.counts['commands'] += 1
         now = self._now_s()
         self.supervisor.command(now, msg.clutch1_current_a, msg.clutch2_current_a)
@@ -251,6 +285,7 @@ class DriverNode(Node):
                                     else time.monotonic(), i1, i2, torque)
         for kind in set(self.supervisor.latched) - was_faulted:
             self.get_logger().error(f'fault latched: {self.supervisor.latched[kind]}')
+        self.latest_measurement_index = index
         msg = BenchMeasurement(sample_index=index, clutch1_current_a=i1, clutch2_current_a=i2,
                                output_torque_nm=torque, input_speed_rad_s=speed_in,
                                output_speed_rad_s=speed_out, status=self.supervisor.status())
@@ -407,6 +442,13 @@ class DriverNode(Node):
             level, message = DiagnosticStatus.WARN, 'watchdog: no fresh current command'
         else:
             level, message = DiagnosticStatus.OK, 'ok' if sup.armed else 'idle (no command yet)'
+        foreign = self.counts['foreign_commands'] - self._source_marks[0]
+        conflicts = self.counts['command_conflicts'] - self._source_marks[1]
+        self._source_marks = (self.counts['foreign_commands'], self.counts['command_conflicts'])
+        if level == DiagnosticStatus.OK and (foreign or conflicts):
+            level = DiagnosticStatus.WARN
+            message = (f'more than one command source: {foreign} commands refused, '
+                       f'{conflicts} conflicting since the last report')
         if level == DiagnosticStatus.OK and self.backend == 'udp' and self.bench_status:
             level = DiagnosticStatus.WARN
             message = f'bench controller reports status 0x{self.bench_status:08x}'

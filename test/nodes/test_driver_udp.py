@@ -35,6 +35,7 @@ def bench_graph(ros_env, tmp_path):
                     'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3,
                     'watchdog_timeout_s': 0.3})
     measurements, diagnostics = [], []
+    g.measurements = measurements
     g.node.create_subscription(BenchMeasurement, '/bench/measurement', measurements.append,
                                STREAM_QOS)
     diag_sub = g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append,
@@ -56,7 +57,10 @@ def command_for(g, pub, value, seconds):
     assert g.spin_until(lambda: pub.get_subscription_count() > 0, 30), 'driver not matched'
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
-        pub.publish(ClutchCurrents(clutch1_current_a=value, clutch2_current_a=0.0))
+        # a command answers the latest measurement (the driver refuses any other)
+        index = g.measurements[-1].sample_index if g.measurements else 0
+        pub.publish(ClutchCurrents(sample_index=index, clutch1_current_a=value,
+                                   clutch2_current_a=0.0))
         g.spin_until(lambda: False, 0.01)
 
 

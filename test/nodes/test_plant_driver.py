@@ -447,6 +447,57 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     assert 'coils driven to zero' in g.logs()
 
 
+INTRUDER = """
+import sys, time
+import rclpy
+from mrfdct_interfaces.msg import ClutchCurrents
+from mrfdct_ros.nodes.common import STREAM_QOS
+rclpy.init()
+node = rclpy.create_node('intruder')
+pub = node.create_publisher(ClutchCurrents, '/bench/current_command', STREAM_QOS)
+deadline = time.monotonic() + 10
+while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+    time.sleep(0.01)
+started = time.monotonic()
+for k in range(3000):  # bounded: 3 s at about 1 kHz
+    pub.publish(ClutchCurrents(sample_index=k % 7, clutch1_current_a=1.7))
+    time.sleep(0.001)
+print('sent', time.monotonic() - started, flush=True)
+"""
+
+
+def test_a_second_command_source_is_refused_and_reported(graph):
+    """A flood on current_command from another process, as in the fault campaign."""
+    import subprocess
+    import sys
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    g = graph(driver_params={'diagnostics_period_s': 0.2})
+    diagnostics = []
+    g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
+    ctl = ScriptedController(g, lambda k: (0.5, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 3000, 60), g.logs()
+    mark = ctl.last_index()
+    intruder = subprocess.Popen([sys.executable, '-c', INTRUDER], env=g.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    warned = []
+
+    def watch():
+        if diagnostics and diagnostics[-1].status[0].level == DiagnosticStatus.WARN:
+            warned.append(diagnostics[-1].status[0].message)
+        return intruder.poll() is not None
+    assert g.spin_until(watch, 60), g.logs()
+    output = intruder.stdout.read()
+    intruder.stdout.close()
+    assert 'sent' in output, output
+    peak = max(t.clutch1_coil_current_a for t in ctl.truth if t.sample_index > mark)
+    print(f'[figure] second source at 1.7 A: coil 1 peak {peak:.3f} A (commanded 0.5 A)')
+    assert peak < 0.56
+    assert any('more than one command source' in w for w in warned), warned
+    assert 'refused: not one of the latest 1000 measurements' in g.logs()
+
+
 def test_a_bad_seed_is_refused_and_plant_services_keep_the_node_running(graph):
     g = graph()
     client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
