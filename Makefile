@@ -57,6 +57,7 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
 	# `ros2 run mrfdct_ros mrfdct-identify` (and mrfdct-demo) on a ROS install; on PATH in the venv too
 	ln -sf ../lib/mrfdct_ros/mrfdct-identify $(VENV)/bin/mrfdct-identify
 	ln -sf ../lib/mrfdct_ros/mrfdct-demo $(VENV)/bin/mrfdct-demo
+	ln -sf ../lib/mrfdct_ros/mrfdct-bag-repair $(VENV)/bin/mrfdct-bag-repair
 	touch $@
 
 test: setup

@@ -15,6 +15,7 @@ CONSOLE_SCRIPTS = [
     'dmdc_identifier = mrfdct_ros.nodes.dmdc_identifier:main',
     'excitation = mrfdct_ros.nodes.excitation:main',
     'mrfdct-identify = mrfdct_ros.cli.identify:main',
+    'mrfdct-bag-repair = mrfdct_ros.cli.bag_repair:main',
     'mrfdct-demo = mrfdct_ros.demo.cli:main',
 ]
 

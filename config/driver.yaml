@@ -11,6 +11,7 @@
     lockstep_command_timeout_s: 2.0   # sim lockstep: wall time a step may wait for its command
                                   # before the driver answers it with the safe state itself (long
                                   # enough that a busy machine's stalls do not change a run)
+    sim_feedback_timeout_s: 1.5   # sim: no plant sample for this long (wall) while armed: fault
     safe_ramp_time_s: 0.1         # from the limit to zero, at most
     tie_up_threshold_a: 0.3       # both clutches above this outside an announced shift: fault
     tie_up_time_s: 0.01

@@ -10,6 +10,9 @@ mrfdct_interfaces from msg_defs are used.
 from __future__ import annotations
 
 import re
+import tempfile
+import warnings
+import weakref
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,12 +24,13 @@ from mrfdct_ros.bags import mcap_chunks
 from mrfdct_ros.bags.errors import BagError
 from mrfdct_ros.bags.fast import decode_fields, dotted
 from mrfdct_ros.bags.grid import UniformGrid
+from mrfdct_ros.bags.repair import needs_repair, repair_bag
 from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.ident.signals import Segment
 from mrfdct_ros.ident.store import SegmentStore
 
-__all__ = ['CHUNK_MESSAGES', 'BagError', 'FieldPath', 'iter_series', 'read_series',
-           'segments_from_bags']
+__all__ = ['CHUNK_MESSAGES', 'BagError', 'BagSalvageWarning', 'FieldPath', 'iter_series',
+           'read_series', 'segments_from_bags']
 
 _STEP = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$')
 
@@ -83,8 +87,41 @@ def _open(paths: list[Path]) -> AnyReader:
         reader = AnyReader(paths, default_typestore=make_typestore())
         reader.open()
     except Exception as exc:  # noqa: BLE001  (rosbags raises many kinds; name file and reason)
+        if all(needs_repair(p) for p in paths):
+            return _salvaged(paths)
         raise BagError(f'{", ".join(map(str, paths))}: cannot read bag '
                        f'({_reason(exc)})') from None
+    return reader
+
+
+class BagSalvageWarning(UserWarning):
+    """A bag was read from its intact records only; the text says what was lost."""
+
+
+def _salvaged(paths: list[Path]) -> AnyReader:
+    """Read crashed or truncated MCAP bags through a repaired copy (the bags stay as they are).
+
+    The copy lives in a temporary folder for as long as the reader does.
+    """
+    work = tempfile.TemporaryDirectory(prefix='mrfdct-salvage-')
+    repaired = []
+    try:
+        for index, path in enumerate(paths):
+            report = repair_bag(path, Path(work.name) / f'{index}_{path.stem}')
+            warnings.warn(BagSalvageWarning(f'{report.summary()} (read from its intact '
+                                            'records; mrfdct-bag-repair fixes the bag)'),
+                          stacklevel=3)
+            repaired.append(report.output)
+        reader = AnyReader(repaired, default_typestore=make_typestore())
+        reader.open()
+    except BagError:
+        work.cleanup()
+        raise
+    except Exception as exc:  # noqa: BLE001
+        work.cleanup()
+        raise BagError(f'{", ".join(map(str, paths))}: cannot read bag even from its intact '
+                       f'records ({_reason(exc)})') from None
+    weakref.finalize(reader, work.cleanup)
     return reader
 
 

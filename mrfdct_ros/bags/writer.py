@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -21,8 +22,13 @@ class BagWriter:
     """
 
     def __init__(self, path: str | Path, typestore: Typestore | None = None,
-                 compression: str = 'none'):
-        """Create a new bag directory at path (it must not exist); chunks 'none' or 'zstd'."""
+                 compression: str = 'none', flush_period_s: float | None = None):
+        """Create a new bag directory at path (it must not exist); chunks 'none' or 'zstd'.
+
+        flush_period_s: close the open chunk and hand it to the operating system at least
+        this often (live captures: a killed process then loses at most that much, and
+        mrfdct-bag-repair recovers the rest); None closes chunks only when they are full.
+        """
         self.path = Path(path)
         if compression not in ('none', 'zstd'):
             raise ValueError(f"compression: {compression!r} is not 'none' or 'zstd'")
@@ -34,6 +40,8 @@ class BagWriter:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._connections = {}
         self.count = 0
+        self.flush_period_s = flush_period_s
+        self.flushed_at = time.monotonic()
 
     def __enter__(self) -> BagWriter:
         """Open the bag."""
@@ -56,3 +64,18 @@ class BagWriter:
             self.typestore.serialize_cdr(message, msgtype)
         self._writer.write(connection, int(timestamp_ns), data)
         self.count += 1
+        if self.flush_period_s is not None and \
+                time.monotonic() - self.flushed_at >= self.flush_period_s:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk and write it through to the operating system.
+
+        What is flushed survives a SIGKILL of this process (not a power cut: no fsync).
+        """
+        self.flushed_at = time.monotonic()
+        storage = self._writer.storage  # rosbags' MCAP storage (pinned version)
+        if storage is not None and storage.chunk.bio.tell():
+            storage.close_chunk()
+        if storage is not None:
+            storage.bio.flush()

@@ -21,7 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mrfdct_ros.bags.reader import CHUNK_MESSAGES, BagError, segments_from_bags
+from mrfdct_ros.bags.reader import (
+    CHUNK_MESSAGES,
+    BagError,
+    BagSalvageWarning,
+    segments_from_bags,
+)
 from mrfdct_ros.ident import IdentificationError, fit_model
 from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.spec import load_specs
@@ -204,10 +209,18 @@ def main(argv=None) -> int:
     """Entry point of mrfdct-identify."""
     args = _parser().parse_args(argv)
     try:
-        return run(args)
+        with warnings.catch_warnings():
+            # a bag read from its intact records only: one line saying what was lost
+            warnings.showwarning = _show_salvage_warning
+            warnings.simplefilter('always', BagSalvageWarning)
+            return run(args)
     except (IdentificationError, BagError, FileNotFoundError) as exc:
         print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
         return 1
+
+
+def _show_salvage_warning(message, category, *_args, **_kwargs) -> None:
+    print(f'mrfdct-identify: warning: {message}', file=sys.stderr)
 
 
 if __name__ == '__main__':

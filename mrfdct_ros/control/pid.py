@@ -90,6 +90,10 @@ class PidController:
         if applied_command is not None:
             self.integral = applied_command - feedforward - self.gains.kp * error
 
+    def restart_clock(self, time_s: float | None) -> None:
+        """The next step is one nominal period after time_s (a gap is not integrated)."""
+        self._last_time = None if time_s is None else time_s - self.dt_nominal
+
     def set_gains(self, gains: PidGains) -> None:
         """Change gains without a bump: the integrator takes up the proportional difference."""
         self.integral += (self.gains.kp - gains.kp) * self._last_error

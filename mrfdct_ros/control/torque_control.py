@@ -115,8 +115,15 @@ class TorqueControlCore:
             if ff is not None:
                 ff.reset()
 
-    def step(self, time_s: float, reference: Reference, measured_nm: float) -> ControlStep:
-        """Commands (A) for both clutches for this step."""
+    def step(self, time_s: float, reference: Reference, measured_nm: float,
+             applied_a: float | None = None) -> ControlStep:
+        """Commands (A) for both clutches for this step.
+
+        applied_a: the current the driver really applied to the active clutch when it
+        overrode this controller (its safe state: watchdog, e-stop, a fault). The PID then
+        restarts bumpless from that current instead of from what it had integrated, so a
+        stall of this controller does not end in a wound-up current.
+        """
         mode = self.config.mode
         shares = reference.shares()
         self.last_shares = shares
@@ -138,6 +145,9 @@ class TorqueControlCore:
         if mode == 'feedforward':
             return ControlStep(commands, ff, 0.0, 0.0, 0.0,
                                bool(commands[active - 1] != ff[active - 1]), active, error)
+        if applied_a is not None:
+            self.pid.enable(applied_a, float(ff[active - 1]), error)
+            self.pid.restart_clock(time_s)
         out = self.pid.update(reference.torque[0], measured_nm, time_s,
                               feedforward=float(ff[active - 1]))
         commands[active - 1] = out.command

@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['LATCHED_QOS', 'RECORDED_STREAM_QOS', 'STREAM_QOS', 'declare_parameters',
+__all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'STREAM_QOS', 'declare_parameters',
            'parameter_values', 'run_node', 'seconds_from_stamp', 'stamp_from_seconds']
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
@@ -29,6 +29,10 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 RECORDED_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
+# A control loop's input: only the newest sample counts, so none queue up behind a stall.
+NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
 # Models, gear state, e-stop: late joiners get the last value.
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,

@@ -15,6 +15,7 @@ bag (raw CDR as received, definitions embedded) so "record, then identify" works
 from __future__ import annotations
 
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -62,6 +63,9 @@ def _parameter_specs() -> dict[str, tuple]:
         'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %'),
         'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
         'capture_compression': ('zstd', "MCAP chunk compression of captures: 'zstd' or 'none'"),
+        'capture_flush_period_s': (0.5, 'a capture closes its open chunk and hands it to the '
+                                   'operating system at least this often, so a killed node '
+                                   'loses at most this much (0.05..1), s', True),
         'work_directory': ('', 'folder for resampled data while identifying (8 bytes per '
                                'sample and channel, removed after); empty: system temp'),
     }
@@ -72,6 +76,9 @@ def _validate(values: dict) -> str | None:
         return f"min_fit_percent: {values['min_fit_percent']} is not within 0..100"
     if values['capture_compression'] not in ('zstd', 'none'):
         return f"capture_compression: {values['capture_compression']!r} is not 'zstd' or 'none'"
+    if not 0.05 <= values['capture_flush_period_s'] <= 1.0:
+        return ('capture_flush_period_s: must be within 0.05..1, got '
+                f"{values['capture_flush_period_s']}")
     if values['work_directory'] and not Path(values['work_directory']).is_dir():
         return f"work_directory: {values['work_directory']!r} is not a folder"
     return None
@@ -101,6 +108,8 @@ class DmdcIdentifierNode(Node):
                                    cancel_callback=lambda _: CancelResponse.ACCEPT)
         self.create_service(StartCapture, 'start_capture', self._on_start_capture)
         self.create_service(StopCapture, 'stop_capture', self._on_stop_capture)
+        # a capture's chunks are closed on time even when its topics fall silent
+        self.create_timer(self.values['capture_flush_period_s'] / 2, self._flush_capture)
         self.get_logger().info(f'identifier ready: {len(self.named_specs)} specs from '
                                f"{spec_file}, models to {self.values['model_directory']}")
 
@@ -259,7 +268,8 @@ class DmdcIdentifierNode(Node):
             return response
         try:
             self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore,
-                                     self.values['capture_compression'])
+                                     self.values['capture_compression'],
+                                     flush_period_s=self.values['capture_flush_period_s'])
             self.capture.__enter__()
         except (FileExistsError, OSError) as exc:
             self.capture, response.message = None, str(exc)
@@ -282,6 +292,12 @@ class DmdcIdentifierNode(Node):
             if self.capture is not None:
                 self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
         return record
+
+    def _flush_capture(self) -> None:
+        capture = self.capture
+        if capture is not None and \
+                time.monotonic() - capture.flushed_at >= capture.flush_period_s:
+            capture.flush()
 
     def _close_capture(self):
         for sub in self.capture_subs:

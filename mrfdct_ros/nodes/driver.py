@@ -74,9 +74,9 @@ def _parameter_specs() -> dict[str, tuple]:
                  'measurements (or the next one); others come from a source that does not '
                  'close the loop and are refused, samples', True),
              'sim_feedback_timeout_s': (
-                 1.0, 'sim: wall time without a plant sample, once the plant has answered, '
-                 'after which a feedback fault latches (the sample clock stops with the '
-                 'plant), s')}
+                 1.5, 'sim: wall time without a plant sample (a lockstep plant offers a '
+                 'waiting step again every 0.5 s) after which a feedback fault latches, while '
+                 'armed (the sample clock stops with the plant), s')}
     # the coil ceiling is hardware: read-only, so no live set can raise the limits past it
     specs.update({f.name: (f.default, f'safety: {f.name} (unit in the name)',
                            f.name == 'coil_max_current_a')
@@ -233,7 +233,8 @@ class DriverNode(Node):
         now = self._now_s()
         self.supervisor.command(now, msg.clutch1_current_a, msg.clutch2_current_a)
         if self.backend == 'sim' and not self.supervisor.safe_state:
-            self.pending_since = None
+            if msg.sample_index == self.last_index:  # the answer to the waiting step
+                self.pending_since = None
             self._drive(now, msg.sample_index)
 
     def _on_estop(self, msg: Bool) -> None:
@@ -324,11 +325,10 @@ class DriverNode(Node):
             self.pending_since = time.monotonic()
 
     def _on_silence_check(self) -> None:
-        # The sample clock stops with the plant, so a dead plant is seen on wall time only.
-        # Checked while armed only: a disarmed driver commands nothing, and a lockstep plant
-        # then waits for its first command without publishing.
+        # The sample clock stops with the plant, so a dead plant is seen on wall time only
+        # (a live lockstep plant offers a waiting step again every 0.5 s). Checked while
+        # armed only: a disarmed driver commands nothing.
         if self.supervisor.armed and self.last_sample_wall is not None and \
-                self.pending_since is None and \
                 time.monotonic() - self.last_sample_wall > self.sim_feedback_timeout_s and \
                 'feedback' not in self.supervisor.latched:
             self.supervisor.latch('feedback', f'no plant sample for '

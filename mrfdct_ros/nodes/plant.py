@@ -44,6 +44,8 @@ __all__ = ['PlantNode', 'main']
 
 # lockstep, before the first command: how often step 0 is offered again, s
 _OFFER_PERIOD_S = 0.1
+# lockstep, waiting for a command: how often the waiting step is offered again, s
+_ALIVE_PERIOD_S = 0.5
 
 def _parameter_specs() -> dict[str, tuple]:
     specs = {
@@ -128,6 +130,7 @@ class PlantNode(Node):
         self.skipped = 0
         self.max_catch_up = int(values['max_catch_up_steps'])
         self._last_publish_wall = time.monotonic()
+        self._step_wall = self._last_publish_wall  # lockstep: when the waiting step began
         self._origin_wall = None  # realtime: monotonic time of step 0
         self._origin_stamp_ns = 0  # realtime: ROS time of step 0
 
@@ -163,6 +166,7 @@ class PlantNode(Node):
 
     def _advance(self, command) -> None:
         self.plant.advance(command)
+        self._step_wall = time.monotonic()
         self._publish()
 
     def _on_command(self, msg: ClutchCurrents) -> None:
@@ -182,13 +186,18 @@ class PlantNode(Node):
         self._advance(command)
 
     def _on_lockstep_timer(self) -> None:
-        idle_s = time.monotonic() - self._last_publish_wall
+        now = time.monotonic()
+        since_publish, waiting = now - self._last_publish_wall, now - self._step_wall
         if not self.started:
             # nobody is driving yet: offer step 0 again (for whoever joins), do not advance
-            if idle_s >= min(self.timeout_s, _OFFER_PERIOD_S):
+            if since_publish >= min(self.timeout_s, _OFFER_PERIOD_S):
                 self._publish()
             return
-        if idle_s < self.timeout_s:
+        if waiting < self.timeout_s:
+            # A long wait: offer the step again, which also tells the driver that this
+            # plant is alive (it faults a plant silent for sim_feedback_timeout_s).
+            if since_publish >= _ALIVE_PERIOD_S:
+                self._publish()
             return
         self.misses += 1
         if self.misses in (1, 10, 100) or self.misses % 1000 == 0:

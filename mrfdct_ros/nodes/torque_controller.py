@@ -27,6 +27,7 @@ from mrfdct_ros.ident.model import LinearModel
 from mrfdct_ros.ident.model_msg import model_from_msg
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
+    NEWEST_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
@@ -37,6 +38,9 @@ from mrfdct_ros.nodes.common import (
 
 __all__ = ['TorqueControllerNode', 'main']
 
+# measurement status bits under which the driver overrides this controller's commands
+_SAFE_STATE_BITS = (BenchMeasurement.STATUS_WATCHDOG | BenchMeasurement.STATUS_EMERGENCY_STOP |
+                    BenchMeasurement.STATUS_TIE_UP | BenchMeasurement.STATUS_SENSOR_FAULT)
 _MODE_CODES = {'feedforward': ControllerState.MODE_FEEDFORWARD_ONLY,
                'pid': ControllerState.MODE_PID_ONLY,
                'feedforward_pid': ControllerState.MODE_FEEDFORWARD_PID}
@@ -140,8 +144,13 @@ class TorqueControllerNode(Node):
         self.command_pub = self.create_publisher(ClutchCurrents, 'current_command', STREAM_QOS)
         self.state_pub = self.create_publisher(ControllerState, 'controller_state',
                                                RECORDED_STREAM_QOS)
+        # Depth 1: after a stall only the newest measurement is handled, never a queue of
+        # stale ones (lockstep sends one at a time, so nothing is lost there).
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
-                                 STREAM_QOS)
+                                 NEWEST_QOS)
+        self.dropped_measurements = 0
+        self._last_control_s = None  # sample time of the latest controlled step
+        self._drop_log_wall = -float('inf')
         self.create_subscription(TorqueReference, 'torque_reference', self._on_reference,
                                  STREAM_QOS)
         self.create_subscription(StateSpaceModel, 'models', self._on_model, LATCHED_QOS)
@@ -215,6 +224,13 @@ class TorqueControllerNode(Node):
         self.last_measurement_wall = time.monotonic()
         if msg.sample_index == self.last_index:
             return  # a lockstep step offered again: it was answered already
+        if self.last_index >= 0 and msg.sample_index > self.last_index + 1:
+            self.dropped_measurements += msg.sample_index - self.last_index - 1
+            if time.monotonic() - self._drop_log_wall > 1.0:
+                self._drop_log_wall = time.monotonic()
+                self.get_logger().warn(
+                    f'acting on the newest measurement: {self.dropped_measurements} older '
+                    'ones skipped so far')
         if self.latest_reference is None:
             # Nothing to track yet: stay silent, so a lockstep bench does not start before
             # the scheduler is connected (the driver stays disarmed, currents zero).
@@ -270,7 +286,17 @@ class TorqueControllerNode(Node):
             (ref.clutch2_torque_nm, ref.clutch2_torque_rate_nm_s, ref.clutch2_torque_accel_nm_s2))
         if reference.clutch1[0] == 0.0 and reference.clutch2[0] == 0.0:
             reference.clutch1 = reference.clutch2 = None  # no split given: the gear's clutch
-        step = self.core.step(t, reference, msg.output_torque_nm)
+        # The driver did not apply this node's commands (its safe state), or samples were
+        # missed for longer than dt_max_s (a stall): restart bumpless from the current that
+        # really flows, rather than integrate the gap.
+        gap = self._last_control_s is not None and t - self._last_control_s > \
+            self.values['dt_max_s']
+        applied = None
+        if msg.status & _SAFE_STATE_BITS or gap:
+            applied = float((msg.clutch1_current_a, msg.clutch2_current_a)[
+                self.core.active_clutch - 1])
+        self._last_control_s = t
+        step = self.core.step(t, reference, msg.output_torque_nm, applied_a=applied)
         self._publish_command(msg.sample_index, step.commands, step, msg, ref)
 
     def _publish_command(self, index, commands, step, measurement=None, ref=None) -> None:

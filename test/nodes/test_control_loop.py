@@ -233,3 +233,42 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         assert recorder.truth[-1].clutch1_coil_current_a < 0.3
     finally:
         g.close()
+
+
+def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model_dir):
+    """SIGSTOP the controller for longer than the driver's takeover, then SIGCONT it."""
+    import os
+    import signal
+
+    g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})
+    try:
+        assert g.spin_until(lambda: recorder.last() > 1500 and recorder.truth, 60), g.logs()
+        # the same hold started from rest: the unfaulted transient of this scenario
+        unfaulted_peak = max(t.clutch1_coil_current_a for t in recorder.truth)
+        controller = next(p for p in g.procs if p.log_path.name == 'controller.log')
+        stopped_at = recorder.last()
+        os.kill(controller.pid, signal.SIGSTOP)
+        g.spin_until(lambda: False, 3.0)  # the driver takes over after 2 s (config)
+        os.kill(controller.pid, signal.SIGCONT)
+        resumed_at = recorder.last()
+        assert resumed_at > stopped_at + 100, 'the driver did not take over'
+        assert g.spin_until(lambda: recorder.last() > resumed_at + 2000, 60), g.logs()
+        watchdog = [k for k, m in recorder.measurements.items()
+                    if k > stopped_at and m.status & BenchMeasurement.STATUS_WATCHDOG]
+        assert watchdog, 'no watchdog episode'
+        after = [t for t in recorder.truth if t.sample_index > stopped_at]
+        assert min(t.clutch1_coil_current_a for t in after) < 0.05  # ramped down meanwhile
+        peak = max(t.clutch1_coil_current_a for t in after)
+        print(f'[figure] controller SIGSTOP 3 s: coil 1 peak after resuming {peak:.3f} A, '
+              f'unfaulted start from rest {unfaulted_peak:.3f} A')
+        # 10 %: the clutch's hysteresis, left magnetised before the ramp-down, moves the
+        # current that 40 N*m needs a little; the wound-up restart this guards against peaked
+        # at 1.6-1.8 A, over twice the unfaulted 0.8 A
+        assert peak <= 1.1 * unfaulted_peak, (peak, unfaulted_peak)
+        final = recorder.measurements[recorder.last()]
+        trace = [(k, m.status, round(m.clutch1_current_a, 3), round(m.output_torque_nm, 1))
+                 for k, m in sorted(recorder.measurements.items())[-2100::100]]
+        assert abs(final.output_torque_nm - 40.0) < 5.0 and final.status & ~16 == 0, \
+            (trace, g.logs())
+    finally:
+        g.close()

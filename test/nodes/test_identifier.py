@@ -180,3 +180,67 @@ def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
         if node is not None:
             node.destroy_node()
         g.close()
+
+
+def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
+    """SIGKILL of the identifier at random moments of a live capture, then the repair."""
+    import subprocess
+    import sys
+    import warnings
+    from pathlib import Path
+
+    from mrfdct_ros.bags.reader import BagSalvageWarning
+
+    repair = Path(sys.prefix) / 'bin' / 'mrfdct-bag-repair'
+    g = Graph(ros_env, tmp_path)
+    try:
+        seen = []  # (wall time, sample index) of every measurement this process receives
+        g.node.create_subscription(
+            BenchMeasurement, '/bench/measurement',
+            lambda m: seen.append((time.monotonic(), m.sample_index)), RECORD_QOS)
+        g.start('plant', 'plant', params_files=['plant.yaml'],
+                params={'clock_mode': 'realtime', 'publish_truth': False})
+        g.start('driver', 'driver', params_files=['driver.yaml'])
+        assert g.spin_until(lambda: len(seen) > 100, 30), g.logs()
+        rng = np.random.default_rng(7)
+        for n, run_s in enumerate(rng.uniform(1.0, 4.0, size=3)):
+            # a namespace of its own: the killed one's services may linger in discovery
+            identifier = g.start(f'identifier{n}', 'dmdc_identifier', namespace=f'/run{n}',
+                                 params={'model_directory': tmp_path / 'm'})
+            bag = tmp_path / f'capture{n}'
+            readers = g.node.count_subscribers('/bench/measurement')
+            reply = g.call(g.node.create_client(StartCapture, f'/run{n}/start_capture'),
+                           StartCapture.Request(bag_path=str(bag),
+                                                topics=['/bench/measurement']))
+            assert reply.success, reply.message
+            # the capture records from when its reader is matched (discovery takes a moment)
+            assert g.spin_until(lambda n=readers: g.node.count_subscribers(
+                '/bench/measurement') > n, 30), g.logs()
+            g.spin_until(lambda: False, 0.2)
+            started = seen[-1][1]
+            g.spin_until(lambda: False, run_s)
+            identifier.kill()  # SIGKILL: nothing is closed
+            killed_at = time.monotonic()
+            identifier.wait(10)
+            g.procs.remove(identifier)
+            last_before_kill = max(k for t, k in seen if t <= killed_at)
+            assert not (bag / 'metadata.yaml').exists()
+            # the reader salvages the intact chunks by itself, with a warning
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter('always')
+                salvaged = read_series(bag, {'k': '/bench/measurement:sample_index'})
+            assert any(issubclass(w.category, BagSalvageWarning) for w in caught)
+            result = subprocess.run([str(repair), str(bag)], capture_output=True, text=True,
+                                    timeout=60)
+            assert result.returncode == 0, result.stdout + result.stderr
+            assert 'kept' in result.stdout and (bag / 'metadata.yaml').exists()
+            indices = read_series(bag, {'k': '/bench/measurement:sample_index'})['k'][1]
+            np.testing.assert_array_equal(indices, salvaged['k'][1])
+            lost = last_before_kill - int(indices[-1])
+            print(f'[figure] capture SIGKILLed after {run_s:.2f} s: {len(indices)} messages '
+                  f'kept, {lost} samples ({lost / 1000:.3f} s) before the kill lost')
+            assert int(indices[0]) <= started + 50   # from the start of the capture
+            assert np.all(np.diff(indices) >= 0)
+            assert lost <= 1000, lost                 # at most the last second
+    finally:
+        g.close()

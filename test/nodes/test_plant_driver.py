@@ -407,7 +407,7 @@ def test_a_dead_scheduler_ends_its_shift_announcement(ros_env, tmp_path):
 def test_a_dead_plant_is_a_feedback_fault(graph):
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    g = graph(driver_params={'diagnostics_period_s': 0.2, 'sim_feedback_timeout_s': 0.5})
+    g = graph(driver_params={'diagnostics_period_s': 0.2, 'sim_feedback_timeout_s': 1.0})
     diagnostics = []
     g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
@@ -424,7 +424,7 @@ def test_a_dead_plant_is_a_feedback_fault(graph):
     assert g.spin_until(faulted, 10), g.logs()
     print(f'[figure] plant killed: driver diagnostics ERROR after '
           f'{_time.monotonic() - killed_at:.3f} s wall')
-    assert _time.monotonic() - killed_at < 0.5 + 0.2 + 1.0  # timeout + diagnostics period
+    assert _time.monotonic() - killed_at < 1.0 + 0.2 + 1.0  # timeout + diagnostics period
     g.procs.remove(plant)
 
 
