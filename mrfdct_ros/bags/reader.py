@@ -114,9 +114,10 @@ def _salvaged(paths: list[Path]) -> AnyReader:
             repaired.append(report.output)
         reader = AnyReader(repaired, default_typestore=make_typestore())
         reader.open()
-    except BagError:
+    except BagError as exc:
         work.cleanup()
-        raise
+        reason = str(exc).split(': ', 1)[-1]
+        raise BagError(f'{", ".join(map(str, paths))}: cannot read bag, and {reason}') from None
     except Exception as exc:  # noqa: BLE001
         work.cleanup()
         raise BagError(f'{", ".join(map(str, paths))}: cannot read bag even from its intact '
