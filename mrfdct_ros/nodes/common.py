@@ -48,28 +48,61 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
     """Declare parameters {name: (default, description[, read_only])} and a validating callback.
 
     validate receives every parameter value as it would be after the change and returns an
-    error text (rejecting the change) or None.
+    error text (rejecting the change) or None. A set of a wrong type or of an unknown name is
+    refused with the parameter's name; for the latter the node must be created with
+    allow_undeclared_parameters=True (else rclpy refuses it first, without naming it).
     """
+    types = {}
     for name, spec in specs.items():
         default, description = spec[0], spec[1]
         read_only = len(spec) > 2 and spec[2]
+        types[name] = _TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY)
+        # Types are checked in on_set below, so that a refusal names the parameter (rclpy's
+        # own check does not); dynamic typing only turns rclpy's check off.
         node.declare_parameter(name, default, ParameterDescriptor(
-            name=name, type=_TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY),
-            description=description,
+            name=name, type=types[name], description=description, dynamic_typing=True,
             read_only=bool(read_only)))
 
     def on_set(parameters):
         proposed = {name: node.get_parameter(name).value for name in specs}
         for parameter in parameters:
-            if parameter.name in specs:
-                proposed[parameter.name] = parameter.value
+            error = _type_error(node, parameter, types)
+            if error:
+                return SetParametersResult(successful=False, reason=error)
+            proposed[parameter.name] = parameter.value
         error = validate(proposed)
         return SetParametersResult(successful=error is None, reason=error or '')
 
     node.add_on_set_parameters_callback(on_set)
+    for name in specs:  # start-up values (params files, --ros-args -p) pass the same check
+        error = _type_error(node, node.get_parameter(name), types)
+        if error:
+            raise ValueError(f'{node.get_name()}: invalid parameters: {error}')
     initial_error = validate({name: node.get_parameter(name).value for name in specs})
     if initial_error:
         raise ValueError(f'{node.get_name()}: invalid parameters: {initial_error}')
+
+
+_TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'a bool', ParameterType.PARAMETER_INTEGER:
+               'an integer', ParameterType.PARAMETER_DOUBLE: 'a double',
+               ParameterType.PARAMETER_STRING: 'a string',
+               ParameterType.PARAMETER_STRING_ARRAY: 'a string array'}
+
+
+def _type_error(node: Node, parameter, types: dict) -> str | None:
+    """Why a set of parameter is refused before its value is looked at, naming it."""
+    name, kind = parameter.name, parameter.type_.value
+    if name not in types:
+        return (f'{name}: no such parameter on {node.get_fully_qualified_name()} '
+                f'(ros2 param list shows them)')
+    if kind == ParameterType.PARAMETER_NOT_SET:
+        return f'{name}: cannot be unset'
+    expected = types[name]
+    if kind == expected or (expected == ParameterType.PARAMETER_DOUBLE and
+                            kind == ParameterType.PARAMETER_INTEGER):
+        return None
+    got = _TYPE_NAMES.get(kind, f'type {kind}')
+    return f'{name}: must be {_TYPE_NAMES[expected]}, got {got} ({parameter.value!r})'
 
 
 def parameter_values(node: Node, names) -> dict:

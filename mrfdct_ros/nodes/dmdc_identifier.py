@@ -89,7 +89,7 @@ class DmdcIdentifierNode(Node):
 
     def __init__(self, **node_options):
         """Declare parameters, load the spec file, create the action and services."""
-        super().__init__('dmdc_identifier', **node_options)
+        super().__init__('dmdc_identifier', allow_undeclared_parameters=True, **node_options)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         self.values = parameter_values(self, self._specs)

@@ -129,7 +129,7 @@ class DriverNode(Node):
 
     def __init__(self):
         """Declare parameters, build the supervisor and the backend."""
-        super().__init__('driver')
+        super().__init__('driver', allow_undeclared_parameters=True)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)

@@ -43,7 +43,7 @@ class ExcitationNode(Node):
 
     def __init__(self):
         """Declare parameters, load the programs, wire topics and services."""
-        super().__init__('excitation')
+        super().__init__('excitation', allow_undeclared_parameters=True)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)  # the first validation set self.enabled

@@ -93,7 +93,7 @@ class PlantNode(Node):
 
     def __init__(self):
         """Declare parameters, build the plant, wire topics and services."""
-        super().__init__('plant')
+        super().__init__('plant', allow_undeclared_parameters=True)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         values = parameter_values(self, self._specs)

@@ -78,7 +78,7 @@ class ShiftSchedulerNode(Node):
 
     def __init__(self):
         """Declare parameters, load scenarios, wire topics, services and the action."""
-        super().__init__('shift_scheduler')
+        super().__init__('shift_scheduler', allow_undeclared_parameters=True)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         values = parameter_values(self, self._specs)

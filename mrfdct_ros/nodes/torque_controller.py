@@ -115,7 +115,7 @@ class TorqueControllerNode(Node):
 
     def __init__(self):
         """Declare parameters, load model files, wire topics."""
-        super().__init__('torque_controller')
+        super().__init__('torque_controller', allow_undeclared_parameters=True)
         self._specs = _parameter_specs()
         self.core = None
         declare_parameters(self, self._specs, self._validate_and_apply)

@@ -521,6 +521,16 @@ def test_invalid_parameter_is_refused_with_its_name(graph):
         value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
     result = g.call(client, request).results[0]
     assert not result.successful and 'watchdog_timeout_s' in result.reason
+    result = set_driver_parameter(g, 'watchdog_timeout_s', 'soon')
+    assert not result.successful and result.reason == \
+        "watchdog_timeout_s: must be a double, got a string ('soon')"
+    result = set_driver_parameter(g, 'watchdog_timout_s', 0.1)
+    assert not result.successful and result.reason.startswith(
+        'watchdog_timout_s: no such parameter on /bench/driver')
+    request = SetParameters.Request(parameters=[Parameter(
+        name='watchdog_timeout_s',
+        value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=1))])
+    assert g.call(client, request).results[0].successful  # an integer for a double is fine
 
 
 @pytest.mark.parametrize(('executable', 'params', 'message'), [
