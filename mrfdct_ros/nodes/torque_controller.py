@@ -137,6 +137,7 @@ class TorqueControllerNode(Node):
         self.references: dict[int, TorqueReference] = {}
         self.latest_reference: TorqueReference | None = None
         self.pending: BenchMeasurement | None = None
+        self.reference_lost = False  # a wait for a reference ran out; cleared by a reference
         self.pending_since = 0.0
         self.last_measurement_wall = None
         self.last_index = -1
@@ -211,6 +212,7 @@ class TorqueControllerNode(Node):
             self.get_logger().info(f'gear {msg.gear} feedforward now {model.model_id}')
 
     def _on_reference(self, msg: TorqueReference) -> None:
+        self.reference_lost = False
         self.references[msg.sample_index] = msg
         self.latest_reference = msg
         if len(self.references) > 2000:
@@ -222,23 +224,22 @@ class TorqueControllerNode(Node):
 
     def _on_measurement(self, msg: BenchMeasurement) -> None:
         self.last_measurement_wall = time.monotonic()
-        if msg.sample_index == self.last_index:
-            return  # a lockstep step offered again: it was answered already
-        if self.last_index >= 0 and msg.sample_index > self.last_index + 1:
-            self.dropped_measurements += msg.sample_index - self.last_index - 1
-            if time.monotonic() - self._drop_log_wall > 1.0:
-                self._drop_log_wall = time.monotonic()
-                self.get_logger().warn(
-                    f'acting on the newest measurement: {self.dropped_measurements} older '
-                    'ones skipped so far')
+        if msg.sample_index == self.last_index or \
+                (self.pending is not None and msg.sample_index == self.pending.sample_index):
+            return  # a lockstep step offered again: answered already, or waiting
         if self.latest_reference is None:
             # Nothing to track yet: stay silent, so a lockstep bench does not start before
             # the scheduler is connected (the driver stays disarmed, currents zero).
             return
-        if self.values['wait_for_reference'] and msg.sample_index not in self.references and \
+        # After one wait ran out the scheduler is taken as gone: no more waiting (each step
+        # would take reference_wait_s) until a reference arrives again.
+        if self.values['wait_for_reference'] and not self.reference_lost and \
+                msg.sample_index not in self.references and \
                 (self.latest_reference is None or
                  self.latest_reference.sample_index < msg.sample_index):
-            self.pending, self.pending_since = msg, time.monotonic()
+            if self.pending is None:  # the wait is timed from its first measurement
+                self.pending_since = time.monotonic()
+            self.pending = msg
             return
         self._control(msg)
 
@@ -246,7 +247,10 @@ class TorqueControllerNode(Node):
         now = time.monotonic()
         if self.pending is not None and now - self.pending_since > self.values['reference_wait_s']:
             pending, self.pending = self.pending, None
-            self._control(pending)  # no reference came: stale, so zero
+            self.reference_lost = True
+            self.get_logger().warn(f"no torque reference for {self.values['reference_wait_s']}"
+                                   ' s: going on without waiting for one')
+            self._control(pending)  # the latest reference, until it is stale: then zero
         if self.last_measurement_wall is not None and \
                 now - self.last_measurement_wall > self.values['stale_measurement_s'] and \
                 self.values['enabled'] and np.any(self.last_commands != 0):
@@ -271,6 +275,13 @@ class TorqueControllerNode(Node):
         return ref if age <= self.values['stale_reference_s'] else None
 
     def _control(self, msg: BenchMeasurement) -> None:
+        if self.last_index >= 0 and msg.sample_index > self.last_index + 1:
+            self.dropped_measurements += msg.sample_index - self.last_index - 1
+            if time.monotonic() - self._drop_log_wall > 1.0:
+                self._drop_log_wall = time.monotonic()
+                self.get_logger().warn(
+                    f'acting on the newest measurement: {self.dropped_measurements} older '
+                    'ones skipped so far')
         self.last_index = msg.sample_index
         ref = self._reference_for(msg)
         t = seconds_from_stamp(msg.header.stamp)

@@ -239,8 +239,11 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             lost = last_before_kill - int(indices[-1])
             print(f'[figure] capture SIGKILLed after {run_s:.2f} s: {len(indices)} messages '
                   f'kept, {lost} samples ({lost / 1000:.3f} s) before the kill lost')
-            assert int(indices[0]) <= started + 50   # from the start of the capture
-            assert np.all(np.diff(indices) >= 0)
+            # every sample from the first one the capture got (its reader matches the
+            # driver's writer a moment after start_capture) up to the last flushed one
+            assert int(indices[0]) >= started - 1000
+            assert np.all(np.diff(indices) > 0) and \
+                len(indices) >= 0.99 * (indices[-1] - indices[0] + 1)
             assert lost <= 1000, lost                 # at most the last second
     finally:
         g.close()
