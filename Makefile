@@ -23,7 +23,7 @@ INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/a
 PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py setup.cfg package.xml \
 	$(wildcard config/*.yaml launch/*.py resource/*) $(INTERFACE_SOURCES)
 
-.PHONY: setup test lint bench demo bags clean
+.PHONY: setup ros2-cli test lint bench demo bags clean
 
 setup: $(STAMPS)/package
 
@@ -60,7 +60,16 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
 	ln -sf ../lib/mrfdct_ros/mrfdct-bag-repair $(VENV)/bin/mrfdct-bag-repair
 	touch $@
 
-test: setup
+# The real ros2 CLI and ros2 launch (not on PyPI): installed from the vendored sources where
+# they are beside this checkout, as on the developers' machines and in CI; the tests that need
+# them skip with a reason elsewhere.
+ROS2_CLI_VENDOR := $(CURDIR)/../shared/vendor/ros2-jazzy-cli
+
+ros2-cli: setup
+	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
+	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
+
+test: setup ros2-cli
 	$(PY) -m pytest test
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,

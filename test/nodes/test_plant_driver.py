@@ -324,6 +324,29 @@ def test_emergency_stop_from_a_volatile_publisher_stops_the_bench(graph):
     assert 'emergency stop asserted' in g.logs()
 
 
+def test_ros2_topic_pub_of_the_emergency_stop_stops_the_bench(graph):
+    """The README's command, with the real ros2 CLI."""
+    import subprocess
+
+    from helpers.ros2_cli import ros2
+
+    command = [ros2(), 'topic', 'pub', '--once', '/bench/emergency_stop', 'std_msgs/msg/Bool',
+               '{data: true}']
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
+    result = subprocess.run(command, env=g.env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert g.spin_until(
+        lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30), g.logs()
+    stopped = next(m.sample_index for m in ctl.measurements
+                   if m.status & STATUS.STATUS_EMERGENCY_STOP)
+    assert g.spin_until(lambda: ctl.last_index() >= stopped + 300, 60)
+    off = samples_until(ctl, stopped, coils_off)
+    print(f'[figure] ros2 topic pub e-stop: coils below 0.01 A {off} samples after the stop')
+    assert off is not None and off <= 80, off
+
+
 def test_a_latched_emergency_stop_is_heard_at_start_up(ros_env, tmp_path):
     g = Graph(ros_env, tmp_path)
     try:
