@@ -204,6 +204,15 @@ def test_corrupt_metadata_text_is_refused_in_one_line(tmp_path, mixed_bag, text,
         read_series(bag, {'cmd': '/cmd:data'})
     message = str(info.value)
     assert reason in message and '\n' not in message and 'object is not' not in message
+    # the same through mrfdct-identify: exit code 1 and one line
+    import subprocess
+    import sys
+    from pathlib import Path
+    result = subprocess.run([str(Path(sys.prefix) / 'bin' / 'mrfdct-identify'), str(bag),
+                             '--spec', 'gear1_forward_best', '-o', str(tmp_path / 'm.yaml')],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and result.stdout == ''
+    assert result.stderr.count('\n') == 1 and reason in result.stderr
 
 
 def test_a_custom_type_known_only_from_the_mcap_embedding(tmp_path):
