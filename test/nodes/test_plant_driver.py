@@ -125,8 +125,12 @@ def run_lockstep(env, log_dir, steps):
         ctl = ScriptedController(g, lambda k: (0.8 + 0.6 * math.sin(k / 40.0) if k > 20
                                                else 0.0, 0.3 if k > 300 else 0.0))
         assert g.spin_until(lambda: ctl.last_index() >= steps, 60), g.logs()
-        return [(m.sample_index, m.clutch1_current_a, m.clutch2_current_a, m.output_torque_nm)
-                for m in ctl.measurements if m.sample_index <= steps]
+        # a lockstep plant offers a waiting step again: one sample per index, the first copy
+        first = {}
+        for m in ctl.measurements:
+            first.setdefault(m.sample_index, m)
+        return [(k, m.clutch1_current_a, m.clutch2_current_a, m.output_torque_nm)
+                for k, m in sorted(first.items()) if k <= steps]
     finally:
         g.close()  # the next run must not hear this one
 
@@ -325,20 +329,27 @@ def test_emergency_stop_from_a_volatile_publisher_stops_the_bench(graph):
 
 
 def test_ros2_topic_pub_of_the_emergency_stop_stops_the_bench(graph):
-    """The README's command, with the real ros2 CLI."""
+    """The README's command, with the real ros2 CLI (it repeats once a second until Ctrl-C)."""
+    import signal
     import subprocess
 
     from helpers.ros2_cli import ros2
 
-    command = [ros2(), 'topic', 'pub', '--once', '/bench/emergency_stop', 'std_msgs/msg/Bool',
+    command = [ros2(), 'topic', 'pub', '/bench/emergency_stop', 'std_msgs/msg/Bool',
                '{data: true}']
     g = graph()
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
     assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
-    result = subprocess.run(command, env=g.env, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert g.spin_until(
-        lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30), g.logs()
+    pub = subprocess.Popen(command, env=g.env, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    try:
+        heard = g.spin_until(
+            lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30)
+    finally:
+        pub.send_signal(signal.SIGINT)
+        output = pub.communicate(timeout=30)[0]
+    assert heard, output + g.logs()
+    assert 'publishing #1' in output
     stopped = next(m.sample_index for m in ctl.measurements
                    if m.status & STATUS.STATUS_EMERGENCY_STOP)
     assert g.spin_until(lambda: ctl.last_index() >= stopped + 300, 60)
