@@ -76,7 +76,21 @@ class Graph:
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
 
+    def wait_until_started(self, timeout=30.0):
+        """Wait (bounded) until every node process has said it is ready, or has exited.
+
+        A test may end before its nodes have finished starting; stopping a node in the middle
+        of its start was seen, rarely, to leave it hanging, which is not what any test here
+        is about. A node that never becomes ready shows as such in its exit code.
+        """
+        deadline = time.monotonic() + timeout
+        for proc in self.procs:
+            while proc.poll() is None and ' ready' not in processes.log_text(proc) and \
+                    time.monotonic() < deadline:
+                time.sleep(0.05)
+
     def close(self):
+        self.wait_until_started()
         self.executor.remove_node(self.node)
         self.node.destroy_node()
         self.executor.shutdown()
