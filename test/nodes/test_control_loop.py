@@ -251,7 +251,7 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         g.spin_until(lambda: False, 3.0)  # the driver takes over after 2 s (config)
         os.kill(controller.pid, signal.SIGCONT)
         resumed_at = recorder.last()
-        assert resumed_at > stopped_at + 100, 'the driver did not take over'
+        assert resumed_at > stopped_at + 100, f'the driver did not take over\n{g.logs()}'
         assert g.spin_until(lambda: recorder.last() > resumed_at + 2000, 60), g.logs()
         watchdog = [k for k, m in recorder.measurements.items()
                     if k > stopped_at and m.status & BenchMeasurement.STATUS_WATCHDOG]
@@ -264,7 +264,7 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         # 10 %: the clutch's hysteresis, left magnetised before the ramp-down, moves the
         # current that 40 N*m needs a little; the wound-up restart this guards against peaked
         # at 1.6-1.8 A, over twice the unfaulted 0.8 A
-        assert peak <= 1.1 * unfaulted_peak, (peak, unfaulted_peak)
+        assert peak <= 1.1 * unfaulted_peak, (peak, unfaulted_peak, g.logs())
         final = recorder.measurements[recorder.last()]
         trace = [(k, m.status, round(m.clutch1_current_a, 3), round(m.output_torque_nm, 1))
                  for k, m in sorted(recorder.measurements.items())[-2100::100]]

@@ -240,10 +240,14 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             print(f'[figure] capture SIGKILLed after {run_s:.2f} s: {len(indices)} messages '
                   f'kept, {lost} samples ({lost / 1000:.3f} s) before the kill lost')
             # every sample from the first one the capture got (its reader matches the
-            # driver's writer a moment after start_capture) up to the last flushed one
+            # driver's writer a moment after start_capture) up to the last flushed one: all
+            # that this process received in that range is in the bag (a realtime plant that
+            # falls behind skips samples, so the range itself may have holes)
             assert int(indices[0]) >= started - 1000
-            assert np.all(np.diff(indices) > 0) and \
-                len(indices) >= 0.99 * (indices[-1] - indices[0] + 1)
+            assert np.all(np.diff(indices) > 0)
+            received = {k for _, k in seen if indices[0] <= k <= indices[-1]}
+            missing = sorted(received - set(indices.astype(int).tolist()))
+            assert not missing, missing[:20]
             assert lost <= 1000, lost                 # at most the last second
     finally:
         g.close()
