@@ -69,7 +69,8 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
             error = _type_error(node, parameter, types)
             if error:
                 return SetParametersResult(successful=False, reason=error)
-            proposed[parameter.name] = parameter.value
+            if parameter.name in specs:
+                proposed[parameter.name] = parameter.value
         error = validate(proposed)
         return SetParametersResult(successful=error is None, reason=error or '')
 
@@ -93,6 +94,8 @@ def _type_error(node: Node, parameter, types: dict) -> str | None:
     """Why a set of parameter is refused before its value is looked at, naming it."""
     name, kind = parameter.name, parameter.type_.value
     if name not in types:
+        if node.has_parameter(name):  # rclpy's own (use_sim_time, ...): rclpy checks them
+            return None
         return (f'{name}: no such parameter on {node.get_fully_qualified_name()} '
                 f'(ros2 param list shows them)')
     if kind == ParameterType.PARAMETER_NOT_SET:

@@ -565,6 +565,10 @@ def test_invalid_parameter_is_refused_with_its_name(graph):
         name='watchdog_timeout_s',
         value=ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=1))])
     assert g.call(client, request).results[0].successful  # an integer for a double is fine
+    request = SetParameters.Request(parameters=[Parameter(
+        name='use_sim_time', value=ParameterValue(type=ParameterType.PARAMETER_BOOL,
+                                                  bool_value=False))])
+    assert g.call(client, request).results[0].successful  # rclpy's own parameters still set
 
 
 @pytest.mark.parametrize(('executable', 'params', 'message'), [
