@@ -169,10 +169,12 @@ class BenchClient:
                           StartCapture.Request(bag_path=str(bag_path), topics=list(topics)))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
-        # the recorder's new subscriptions must be matched before the experiment starts
+        # the recorder's new subscriptions must be matched before the experiment starts; the
+        # publishers match them a little later than this node sees them (0.2 s was seen to
+        # cost the first capture of a fresh run 44 samples), so give them a second
         self.spin_until(lambda: all(subscriptions(t) - old for t, old in before.items()), 30,
                         f'the capture subscriptions of {bag_path}')
-        self.spin_for(0.2)
+        self.spin_for(1.0)
 
     def stop_capture(self) -> int:
         """Close the running capture; the number of messages written."""
