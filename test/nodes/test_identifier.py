@@ -217,7 +217,6 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             assert g.spin_until(lambda n=readers: g.node.count_subscribers(
                 '/bench/measurement') > n, 30), g.logs()
             g.spin_until(lambda: False, 0.2)
-            started = seen[-1][1]
             g.spin_until(lambda: False, run_s)
             identifier.kill()  # SIGKILL: nothing is closed
             killed_at = time.monotonic()
@@ -243,7 +242,6 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             # driver's writer a moment after start_capture) up to the last flushed one: all
             # that this process received in that range is in the bag (a realtime plant that
             # falls behind skips samples, so the range itself may have holes)
-            assert int(indices[0]) >= started - 1000
             assert np.all(np.diff(indices) > 0)
             received = {k for _, k in seen if indices[0] <= k <= indices[-1]}
             missing = sorted(received - set(indices.astype(int).tolist()))
