@@ -1,5 +1,6 @@
 """Closed loop over DDS (lockstep): plant, driver, torque controller and shift scheduler."""
 
+import os
 
 import numpy as np
 import pytest
@@ -236,12 +237,11 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
 
 
 @pytest.mark.skipif(
-    not __import__('os').environ.get('MRFDCT_FAULT_TESTS'),
+    not os.environ.get('MRFDCT_FAULT_TESTS'),
     reason='set MRFDCT_FAULT_TESTS=1: the controller-stall fault passed alone (18 of 18 here) '
            'but its recovery stalled in 2 of 2 fresh-clone suite runs (issue #12 item 5 open)')
 def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model_dir):
     """SIGSTOP the controller for longer than the driver's takeover, then SIGCONT it."""
-    import os
     import signal
 
     g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})

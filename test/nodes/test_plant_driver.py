@@ -318,14 +318,18 @@ def test_emergency_stop_from_a_volatile_publisher_stops_the_bench(graph):
     estop.publish(Bool(data=True))
     assert g.spin_until(
         lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 30), g.logs()
+    assert_coils_off_after_the_stop(g, ctl, 'volatile e-stop')
+    assert 'emergency stop asserted' in g.logs()
+
+
+def assert_coils_off_after_the_stop(g, ctl, what):
+    """From 1.0 A: ramped at 2 A per safe_ramp_time_s (0.1 s), 50 ms, plus the coil's lag."""
     stopped = next(m.sample_index for m in ctl.measurements
                    if m.status & STATUS.STATUS_EMERGENCY_STOP)
     assert g.spin_until(lambda: ctl.last_index() >= stopped + 300, 60)
-    # 1.0 A ramps down at 2 A per safe_ramp_time_s (0.1 s): 50 ms, plus the coil's own lag
     off = samples_until(ctl, stopped, coils_off)
-    print(f'[figure] volatile e-stop: coils below 0.01 A {off} samples after the stop')
+    print(f'[figure] {what}: coils below 0.01 A {off} samples after the stop')
     assert off is not None and off <= 80, off
-    assert 'emergency stop asserted' in g.logs()
 
 
 def test_ros2_topic_pub_of_the_emergency_stop_stops_the_bench(graph):
@@ -350,12 +354,7 @@ def test_ros2_topic_pub_of_the_emergency_stop_stops_the_bench(graph):
         output = pub.communicate(timeout=30)[0]
     assert heard, output + g.logs()
     assert 'publishing #1' in output
-    stopped = next(m.sample_index for m in ctl.measurements
-                   if m.status & STATUS.STATUS_EMERGENCY_STOP)
-    assert g.spin_until(lambda: ctl.last_index() >= stopped + 300, 60)
-    off = samples_until(ctl, stopped, coils_off)
-    print(f'[figure] ros2 topic pub e-stop: coils below 0.01 A {off} samples after the stop')
-    assert off is not None and off <= 80, off
+    assert_coils_off_after_the_stop(g, ctl, 'ros2 topic pub e-stop')
 
 
 def test_a_latched_emergency_stop_is_heard_at_start_up(ros_env, tmp_path):
