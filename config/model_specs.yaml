@@ -25,6 +25,8 @@ gear1_forward_best:
   structure: local_bank
   bias: true
   local_bank: {schedule_channel: clutch1_current_a, edges: [0.6, 1.2], split_direction: true}
+  state_delays: 1
+  derivative: {window_s: 0.05}
 
 gear1_inverse_best:
   gear: 1
@@ -57,6 +59,8 @@ gear2_forward_best:
   structure: local_bank
   bias: true
   local_bank: {schedule_channel: clutch2_current_a, edges: [0.6, 1.2], split_direction: true}
+  state_delays: 1
+  derivative: {window_s: 0.05}
 
 gear2_inverse_best:
   gear: 2

@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 7846559641
+    nanoseconds: 8785772658
   files:
   - duration:
-      nanoseconds: 7846559641
-    message_count: 9298
+      nanoseconds: 8785772658
+    message_count: 10104
     path: gear1_sine_0p5hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098412028963731
-  message_count: 9298
+      nanoseconds_since_epoch: 1797399555174984703
+  message_count: 10104
   relative_file_paths:
   - gear1_sine_0p5hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098412028963731
+    nanoseconds_since_epoch: 1797399555174984703
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 4649
+  - message_count: 5052
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 4649
+  - message_count: 5052
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

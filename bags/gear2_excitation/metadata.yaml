@@ -3,31 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 24851413196
+    nanoseconds: 29299428501
   files:
   - duration:
-      nanoseconds: 24851413196
-    message_count: 30330
+      nanoseconds: 29299428501
+    message_count: 31032
     path: gear2_excitation.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098430029888064
-  message_count: 30330
+      nanoseconds_since_epoch: 1797399575252393087
+  message_count: 31032
   relative_file_paths:
   - gear2_excitation.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098430029888064
+    nanoseconds_since_epoch: 1797399575252393087
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 15165
-    topic_metadata:
-      name: /bench/current_command
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: mrfdct_interfaces/msg/ClutchCurrents
-      type_description_hash: 
-        RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
-  - message_count: 15165
+  - message_count: 15516
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -35,4 +27,12 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
+  - message_count: 15516
+    topic_metadata:
+      name: /bench/current_command
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/ClutchCurrents
+      type_description_hash: 
+        RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
   version: 9

@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 4902662564
+    nanoseconds: 6578949435
   files:
   - duration:
-      nanoseconds: 4902662564
-    message_count: 5311
+      nanoseconds: 6578949435
+    message_count: 6115
     path: gear2_sine_1p5hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098459387176104
-  message_count: 5311
+      nanoseconds_since_epoch: 1797399610797648672
+  message_count: 6115
   relative_file_paths:
   - gear2_sine_1p5hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098459387176104
+    nanoseconds_since_epoch: 1797399610797648672
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2651
+  - message_count: 3058
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/ClutchCurrents
       type_description_hash: 
         RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
-  - message_count: 2660
+  - message_count: 3057
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []

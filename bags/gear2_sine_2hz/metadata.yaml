@@ -3,31 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 4425876482
+    nanoseconds: 6096031454
   files:
   - duration:
-      nanoseconds: 4425876482
-    message_count: 5335
+      nanoseconds: 6096031454
+    message_count: 6093
     path: gear2_sine_2hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098464317172397
-  message_count: 5335
+      nanoseconds_since_epoch: 1797399617408736493
+  message_count: 6093
   relative_file_paths:
   - gear2_sine_2hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098464317172397
+    nanoseconds_since_epoch: 1797399617408736493
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2666
-    topic_metadata:
-      name: /bench/current_command
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: mrfdct_interfaces/msg/ClutchCurrents
-      type_description_hash: 
-        RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
-  - message_count: 2669
+  - message_count: 3047
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -35,4 +27,12 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
+  - message_count: 3046
+    topic_metadata:
+      name: /bench/current_command
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/ClutchCurrents
+      type_description_hash: 
+        RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
   version: 9

@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 4476367252
+    nanoseconds: 5624610658
   files:
   - duration:
-      nanoseconds: 4476367252
-    message_count: 5274
+      nanoseconds: 5624610658
+    message_count: 6097
     path: gear2_sine_2p5hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098468779757495
-  message_count: 5274
+      nanoseconds_since_epoch: 1797399623553577951
+  message_count: 6097
   relative_file_paths:
   - gear2_sine_2p5hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098468779757495
+    nanoseconds_since_epoch: 1797399623553577951
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 2638
+  - message_count: 3049
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 2636
+  - message_count: 3048
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

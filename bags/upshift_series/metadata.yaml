@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 20170800711
+    nanoseconds: 21386874121
   files:
   - duration:
-      nanoseconds: 20170800711
-    message_count: 21330
+      nanoseconds: 21386874121
+    message_count: 22071
     path: upshift_series.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098475615583009
-  message_count: 21330
+      nanoseconds_since_epoch: 1797399631779274113
+  message_count: 22071
   relative_file_paths:
   - upshift_series.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797098475615583009
+    nanoseconds_since_epoch: 1797399631779274113
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 10581
+  - message_count: 10952
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 10580
+  - message_count: 10950
     topic_metadata:
       name: /bench/torque_reference
       offered_qos_profiles: []
@@ -42,5 +42,5 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: mrfdct_interfaces/msg/GearState
       type_description_hash: 
-        RIHS01_5e80ddb3b1fce4ff090f2e18388aad9e9e529142ef21a6e1b8ea02c44d5a80fb
+        RIHS01_5185066492bb9fa3a28e0f8d347b917d9564e91a93043656ff4701dbf857338d
   version: 9

@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from mrfdct_ros.plant.profiles import DEFAULT_PROFILE, PROFILES
+
 __all__ = ['main']
 
 
@@ -26,6 +28,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--realtime', action='store_true',
                         help='plant on the wall clock instead of lockstep (figures then vary '
                              'with the machine load)')
+    parser.add_argument('--plant', choices=sorted(PROFILES), default=DEFAULT_PROFILE,
+                        help='plant profile (default: %(default)s, calibrated against the '
+                             'paper; hysteretic: the stress case), docs/plant_calibration.md')
     parser.add_argument('--out', type=Path, default=Path('out/demo'),
                         help='output folder (default: out/demo)')
     parser.add_argument('--sample-bags', type=Path, metavar='DIR',
@@ -74,7 +79,8 @@ def _run(args, env: dict, domain: int) -> int:
     from mrfdct_ros.paths import find_data
 
     clock = 'realtime' if args.realtime else 'lockstep'
-    plan = Plan.quick_plan(clock) if args.quick else Plan(clock_mode=clock)
+    plan = (Plan.quick_plan(clock, args.plant) if args.quick
+            else Plan(clock_mode=clock, plant_profile=args.plant))
     study = Study(args.out, plan)
     try:
         study.prepare()
@@ -83,6 +89,7 @@ def _run(args, env: dict, domain: int) -> int:
               file=sys.stderr)
         return 1
     study.say(f"mrfdct_ros demo: {'quick' if plan.quick else 'full'} plan, {clock} clock, "
+              f'plant profile {plan.plant_profile}, '
               f'ROS domain {domain} (localhost only), output {study.out}')
     procs = []
     context = rclpy.Context()
@@ -119,6 +126,7 @@ def _run(args, env: dict, domain: int) -> int:
             study.tracking(bench)
             study.upshifts(bench)
             study.results['run'] = {'quick': plan.quick, 'clock_mode': clock,
+                                    'plant_profile': plan.plant_profile,
                                     'seconds': time.monotonic() - started,
                                     'plan': vars(plan)}
             study.say('5/5 report')

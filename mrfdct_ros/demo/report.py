@@ -23,15 +23,14 @@ _MODE_TITLES = {'feedforward_pid': 'FF + PID', 'pid': 'PID only', 'feedforward':
 
 def rmse_table(tracking: dict) -> str:
     """The tracking RMSE table (markdown), each group beside the paper's RMSE."""
-    lines = ['| group | FF + PID | PID only | FF only | paper (FF + PID) | reference min / '
-             'bench min, N*m |', '|---|---:|---:|---:|---:|---|']
+    lines = ['| group | FF + PID | PID only | FF only | paper (FF + PID) | FF + PID / paper |',
+             '|---|---:|---:|---:|---:|---:|']
     for name, row in tracking.items():
         r = row['rmse_nm']
-        paper = f"{row['paper_rmse_nm']:.3f}" if row.get('paper_rmse_nm') else '-'
-        floor = ' (below the drag floor)' if row.get('below_drag_floor') else ''
+        paper = row.get('paper_rmse_nm')
+        against = (f"{paper:.3f} | {r['feedforward_pid'] / paper:.2f}" if paper else '- | -')
         lines.append(f"| {name} | {r['feedforward_pid']:.3f} | {r['pid']:.3f} | "
-                     f"{r['feedforward']:.3f} | {paper} | {row['reference_min_nm']:.1f} / "
-                     f"{row['measured_min_nm']:.1f}{floor} |")
+                     f"{r['feedforward']:.3f} | {against} |")
     return '\n'.join(lines)
 
 
@@ -154,8 +153,10 @@ def write_report(study) -> Path:
     write_text_atomic(out / 'results.json', json.dumps(results, indent=2, sort_keys=True))
 
     meta = results['run']
-    text = [f"# mrfdct_ros demo report\n\nSimulated bench over DDS ({meta['clock_mode']}, "
-            f"{'quick' if meta['quick'] else 'full'} plan), {meta['seconds']:.0f} s wall. "
+    text = [f"# mrfdct_ros demo report\n\nSimulated bench over DDS, plant profile "
+            f"`{meta.get('plant_profile', 'paper_bench')}` (docs/plant_calibration.md), "
+            f"{meta['clock_mode']} clock, "
+            f"{'quick' if meta['quick'] else 'full'} plan, {meta['seconds']:.0f} s wall. "
             'Every figure is also in results.json; the bags are under bags/ '
             '(MCAP, rosbag2 layout).\n',
             '## 1. Identification experiments\n',

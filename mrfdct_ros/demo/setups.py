@@ -24,9 +24,13 @@ class NodeLaunch:
     params: dict = field(default_factory=dict)
 
 
-def sim_setup() -> list[NodeLaunch]:
-    """The simulated bench: plant and sim driver plus everything a real bench runs."""
-    return [NodeLaunch('plant', ('plant.yaml',)),
+def sim_setup(plant_profile=None) -> list[NodeLaunch]:
+    """The simulated bench: plant and sim driver plus everything a real bench runs.
+
+    plant_profile (a name, or a launch substitution) overrides config/plant.yaml's profile.
+    """
+    plant = {'profile': plant_profile} if plant_profile is not None else {}
+    return [NodeLaunch('plant', ('plant.yaml',), plant),
             NodeLaunch('driver', ('driver.yaml',))] + _control_nodes()
 
 
@@ -43,13 +47,13 @@ def _control_nodes() -> list[NodeLaunch]:
             NodeLaunch('dmdc_identifier')]
 
 
-def launch_description(setup: list[NodeLaunch]):
-    """A launch.LaunchDescription with one launch_ros Node per entry (needs ros2 launch)."""
+def launch_description(setup: list[NodeLaunch], arguments=()):
+    """A launch.LaunchDescription: the arguments, then a launch_ros Node per entry."""
     from launch_ros.actions import Node
 
     from launch import LaunchDescription
 
-    return LaunchDescription([
+    return LaunchDescription(list(arguments) + [
         Node(package='mrfdct_ros', executable=entry.executable, namespace=NAMESPACE,
              output='screen',
              parameters=[str(find_data(f'config/{name}')) for name in entry.config_files] +

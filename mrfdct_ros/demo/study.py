@@ -45,13 +45,14 @@ class Plan:
     upshift_hold_s: float = 1.0
     clock_mode: str = 'lockstep'
     quick: bool = False
+    plant_profile: str = 'paper_bench'   # mrfdct_ros.plant.profiles
 
     @classmethod
-    def quick_plan(cls, clock_mode: str = 'lockstep') -> Plan:
+    def quick_plan(cls, clock_mode: str = 'lockstep', plant_profile: str = 'paper_bench') -> Plan:
         """Shortened experiments: the same steps, a fraction of the samples."""
         return cls(excitation_s=8.0, sine_cycles=2.0, sine_min_s=1.0, sine_lead_in_s=0.3,
-                   group_s=1.0,
-                   settle_s=0.3, upshift_hold_s=0.4, clock_mode=clock_mode, quick=True)
+                   group_s=1.0, settle_s=0.3, upshift_hold_s=0.4, clock_mode=clock_mode,
+                   quick=True, plant_profile=plant_profile)
 
 
 def hz_label(hz: float) -> str:
@@ -136,7 +137,8 @@ class Study:
         overrides = {
             # config/plant.yaml and driver.yaml wait long enough in lockstep that a loaded
             # machine's stalls do not change the figures
-            'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False},
+            'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False,
+                      'profile': self.plan.plant_profile},
             'shift_scheduler': {'scenario_file': str(self.config / 'scenarios.yaml')},
             # the excitation node has the currents first; the controller is enabled later
             'torque_controller': {'enabled': False, 'state_every_n': 50},
@@ -243,12 +245,6 @@ class Study:
                     error = window['reference_nm'] - window['torque_nm']
                     row['rmse_nm'][mode] = float(np.sqrt(np.mean(error ** 2)))
                     self.traces[(name, mode)] = window
-                    if mode == 'feedforward_pid':
-                        # below the bench's idle drag no controller can follow the reference
-                        row['reference_min_nm'] = float(window['reference_nm'].min())
-                        row['measured_min_nm'] = float(window['torque_nm'].min())
-                        row['below_drag_floor'] = row['reference_min_nm'] < \
-                            row['measured_min_nm'] - 2.0
                 self.say(f'    {name}: RMSE ' + '  '.join(
                     f'{m} {row["rmse_nm"][m]:.3f}' for m in MODES)
                     + f'  (paper {scenario.paper_rmse_nm})')

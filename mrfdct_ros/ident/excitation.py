@@ -41,15 +41,17 @@ def excitation_current(duration_s: float, dt_s: float = 0.001, seed: int = 1,
 
 def sine_current(duration_s: float, frequency_hz: float, amplitude_a: float, bias_a: float,
                  dt_s: float = 0.001, lead_in_s: float = 0.0) -> np.ndarray:
-    """bias_a - amplitude_a cos(2 pi f t) for duration_s after lead_in_s at its start value.
+    """bias_a - amplitude_a cos(2 pi f t) for duration_s, after a lead_in_s rise from zero.
 
-    Held-out validation tests: starting at the trough, after a hold, the sine has no step
-    in it, so a free-run comparison is not dominated by the start-up transient.
+    Held-out validation tests: the lead-in rises from rest to the trough along a half
+    cosine and the sine starts there, so the program has no step in it (a step from rest
+    is the worst case of the free-run comparison, and not a test of the sine).
     """
     t = np.arange(int(round(duration_s / dt_s))) * dt_s
     sine = bias_a - amplitude_a * np.cos(2 * np.pi * frequency_hz * t)
-    hold = np.full(int(round(lead_in_s / dt_s)), bias_a - amplitude_a)
-    return np.clip(np.r_[hold, sine], 0.0, None)
+    n_lead = int(round(lead_in_s / dt_s))
+    rise = (bias_a - amplitude_a) * (1 - np.cos(np.pi * np.arange(n_lead) / max(n_lead, 1))) / 2
+    return np.clip(np.r_[rise, sine], 0.0, None)
 
 
 @dataclass

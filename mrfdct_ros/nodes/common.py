@@ -57,6 +57,10 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
         default, description = spec[0], spec[1]
         read_only = len(spec) > 2 and spec[2]
         types[name] = _TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY)
+        if node.has_parameter(name):
+            # declared ahead by the node because other defaults depend on it (the plant's
+            # profile); it keeps that declaration and is checked below like the rest
+            continue
         # Types are checked in on_set below, so that a refusal names the parameter (rclpy's
         # own check does not); dynamic typing only turns rclpy's check off.
         node.declare_parameter(name, default, ParameterDescriptor(

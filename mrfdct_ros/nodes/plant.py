@@ -26,6 +26,7 @@ from dataclasses import fields
 import numpy as np
 from builtin_interfaces.msg import Time
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, PlantTruth
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
@@ -38,7 +39,15 @@ from mrfdct_ros.nodes.common import (
     run_node,
     stamp_from_seconds,
 )
-from mrfdct_ros.plant import BenchPlant, ParameterError, PlantParams
+from mrfdct_ros.plant import (
+    DEFAULT_PROFILE,
+    PROFILES,
+    BenchPlant,
+    ParameterError,
+    PlantParams,
+    PlantProfile,
+    plant_profile,
+)
 
 __all__ = ['PlantNode', 'main']
 
@@ -47,8 +56,15 @@ _OFFER_PERIOD_S = 0.1
 # lockstep, waiting for a command: how often the waiting step is offered again, s
 _ALIVE_PERIOD_S = 0.5
 
-def _parameter_specs() -> dict[str, tuple]:
+_PROFILE_DESCRIPTION = (
+    'bench physics profile, one of ' + ', '.join(f'{p.name} ({p.summary})'
+                                                 for p in PROFILES.values())
+    + "; every physics.* parameter defaults to the profile's value and may be set over it")
+
+
+def _parameter_specs(profile: PlantProfile) -> dict[str, tuple]:
     specs = {
+        'profile': (profile.name, _PROFILE_DESCRIPTION, True),
         'clock_mode': ('lockstep', 'lockstep (reproducible, publishes /clock) or realtime', True),
         'lockstep_timeout_s': (5.0, "lockstep: wall time to wait for a step's command before "
                                'advancing it with the coils at zero (the bench rule), s'),
@@ -60,14 +76,16 @@ def _parameter_specs() -> dict[str, tuple]:
         'max_catch_up_steps': (50, 'realtime: most samples published in one timer tick'),
     }
     for f in fields(PlantParams):
-        default = f.default
-        specs[f'physics.{f.name}'] = (default, f'bench physics: {f.name} (unit in the name)')
+        default = getattr(profile.params, f.name)
+        specs[f'physics.{f.name}'] = (default, f'bench physics: {f.name} (unit in the name; '
+                                      'docs/plant_calibration.md)')
     return specs
 
 
 def _physics_from(values: dict) -> PlantParams:
     return PlantParams.from_mapping({k[len('physics.'):]: v for k, v in values.items()
-                                     if k.startswith('physics.')})
+                                     if k.startswith('physics.')},
+                                    plant_profile(values['profile']).params)
 
 
 def _validate(values: dict) -> str | None:
@@ -94,7 +112,15 @@ class PlantNode(Node):
     def __init__(self):
         """Declare parameters, build the plant, wire topics and services."""
         super().__init__('plant', allow_undeclared_parameters=True)
-        self._specs = _parameter_specs()
+        # The profile comes first: it gives every physics.* parameter its default.
+        profile = self.declare_parameter('profile', DEFAULT_PROFILE, ParameterDescriptor(
+            name='profile', type=ParameterType.PARAMETER_STRING, dynamic_typing=True,
+            read_only=True, description=_PROFILE_DESCRIPTION)).value
+        try:
+            profile = plant_profile(profile)
+        except ParameterError as exc:
+            raise ValueError(f'plant: invalid parameters: {exc}') from None
+        self._specs = _parameter_specs(profile)
         declare_parameters(self, self._specs, _validate)
         values = parameter_values(self, self._specs)
         self.lockstep = values['clock_mode'] == 'lockstep'
@@ -115,8 +141,8 @@ class PlantNode(Node):
         else:
             self.create_timer(self.plant.params.sample_time_s, self._on_realtime_tick)
         self.get_logger().info(
-            f"plant ready: {values['clock_mode']} mode, dt {self.plant.params.sample_time_s} s, "
-            f"seed {values['seed']}")
+            f"plant ready: profile {profile.name}, {values['clock_mode']} mode, "
+            f"dt {self.plant.params.sample_time_s} s, seed {values['seed']}")
 
     def _build(self, values: dict) -> None:
         self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))

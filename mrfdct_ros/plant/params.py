@@ -1,9 +1,14 @@
-"""Bench physics parameters, with units in the names, read from config/plant.yaml."""
+"""Bench physics parameters, with units in the names.
+
+The defaults are the `paper_bench` profile (mrfdct_ros.plant.profiles, calibrated against
+the paper: docs/plant_calibration.md); a parameter file names a profile and may override
+single values (config/plant.yaml).
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import yaml
@@ -17,7 +22,11 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class PlantParams:
-    """Physics of the locked MRFDCT bench (defaults: DESIGN.md section 3)."""
+    """Physics of the locked MRFDCT bench (defaults: the paper_bench profile).
+
+    The choice of each paper_bench value, and what it is measured to give, is in
+    docs/plant_calibration.md.
+    """
 
     sample_time_s: float = 0.001
     i_max_a: float = 2.0
@@ -28,17 +37,17 @@ class PlantParams:
     freewheel_voltage_v: float = 0.7
     magnetising_time_constant_s: float = 0.004
     field_saturation_a_m: float = 250e3
-    field_current_scale_a: float = 2.0
-    bouc_wen_a: float = 0.7
+    field_current_scale_a: float = 4.6
+    bouc_wen_a: float = 0.27
     bouc_wen_beta_per_a: float = 10.0
     bouc_wen_gamma_per_a: float = 7.5
-    rate_dependence: float = 0.5
+    rate_dependence: float = 1.0
     rate_reference_a_s: float = 5.0
     volume_fraction: float = 0.32
-    clutch1_capacity_nm: float = 40.0
-    clutch2_capacity_nm: float = 100.0
-    viscous_nm_s: float = 0.02
-    drag_nm: float = 0.5
+    clutch1_capacity_nm: float = 58.0
+    clutch2_capacity_nm: float = 127.0
+    viscous_nm_s: float = 0.0013
+    drag_nm: float = 0.13
     planetary_ratio: float = 1.5
     planetary_efficiency: float = 0.97
     slip_speed_rad_s: float = 150.0
@@ -82,8 +91,8 @@ class PlantParams:
         return self.planetary_efficiency * (1.0 + self.planetary_ratio)
 
     @classmethod
-    def from_mapping(cls, values: dict) -> PlantParams:
-        """Build from a flat mapping (unknown keys named in the error)."""
+    def from_mapping(cls, values: dict, base: PlantParams | None = None) -> PlantParams:
+        """Build from a flat mapping over base (default: the defaults); unknown keys named."""
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -94,11 +103,16 @@ class PlantParams:
                        for k, v in values.items()}
         except (TypeError, ValueError) as exc:
             raise ParameterError(f'physics parameter is not a number: {exc}') from None
-        return cls(**coerced)
+        return replace(base, **coerced) if base is not None else cls(**coerced)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> PlantParams:
-        """Read the physics section of a ROS parameter file (/**: ros__parameters: physics:)."""
+        """The physics a ROS parameter file gives: its profile, then its physics overrides.
+
+        Reads /**: ros__parameters: {profile: <name>, physics: {...}} (profile default
+        paper_bench).
+        """
+        from mrfdct_ros.plant.profiles import plant_profile  # profiles build PlantParams
         path = Path(path)
         try:
             data = yaml.safe_load(path.read_text()) or {}
@@ -107,7 +121,8 @@ class PlantParams:
         section = next((v.get('ros__parameters', {}) for v in data.values()
                         if isinstance(v, dict)), {})
         try:
-            return cls.from_mapping(section.get('physics', {}))
+            base = plant_profile(section.get('profile', 'paper_bench')).params
+            return cls.from_mapping(section.get('physics', {}) or {}, base)
         except ParameterError as exc:
             raise ParameterError(f'{path}: {exc}') from None
 

@@ -54,11 +54,20 @@ def paper_group_rmse(models, mode, gear=1, frequency=1.5, amplitude=50.0, bias=1
     return float(np.sqrt(np.mean(error**2)))
 
 
-@pytest.mark.parametrize('group', [(1, 1.5, 50.0, 10.0), (2, 2.0, 40.0, 20.0)])
-def test_feedforward_pid_beats_either_part_alone(models, group):
+# (gear, Hz, amplitude, bias), the RMSE the paper reports: gear 1 group b, gear 2 group c
+@pytest.mark.parametrize('group, paper_rmse_nm', [((1, 1.5, 50.0, 10.0), 4.54),
+                                                  ((2, 2.0, 40.0, 20.0), 2.6974)])
+def test_feedforward_carries_the_load(models, group, paper_rmse_nm):
+    """Issue #11's goals on paper_bench, in the batch closed loop.
+
+    FF + PID <= 0.5 x the paper's RMSE and <= 0.7 x PID alone; the inverse model alone
+    tracks at least as well as the paper's whole controller.
+    """
     rmse = {mode: paper_group_rmse(models, mode, *group)
             for mode in ('feedforward_pid', 'pid', 'feedforward')}
-    assert rmse['feedforward_pid'] < rmse['pid'] < rmse['feedforward'], rmse
+    assert rmse['feedforward_pid'] <= 0.5 * paper_rmse_nm, rmse
+    assert rmse['feedforward_pid'] <= 0.7 * rmse['pid'], rmse
+    assert rmse['feedforward'] <= paper_rmse_nm, rmse
 
 
 def test_the_clutch_without_a_share_is_released(models):

@@ -15,8 +15,11 @@ from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
 from mrfdct_ros.demo.processes import venv_executable  # noqa: E402
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
-# Floors for the quick plan's 6 s excitation runs (the full plan fits better).
-FIT_FLOOR_PERCENT = {'paper': 25.0, 'best': 70.0, 'local': 60.0}
+# Floors of the held-out free-run fit for the quick plan's 8 s excitation runs on the
+# paper_bench plant (the full plan fits better). A quick run measured: paper structures
+# 85.6-90.9 %, best 94.5-96.9 %, local inverse banks 93.8-95.0 %.
+FIT_FLOOR_PERCENT = {'paper': 80.0, 'best': 92.0, 'local': 90.0}
+BEST_MARGIN_POINTS = 5.0   # docs/plant_calibration.md: the richer structure must show
 
 
 @pytest.fixture(scope='module')
@@ -36,6 +39,8 @@ def test_progress_and_the_rmse_table_beside_the_paper(demo):
     table = stdout[stdout.index("Tracking RMSE (N*m), beside the paper's"):]
     assert table.count('| gear') == 10 and '3.855' in table  # gear1_group_a's paper RMSE
     assert results['run']['quick'] and results['run']['clock_mode'] == 'lockstep'
+    assert results['run']['plant_profile'] == 'paper_bench'
+    assert 'plant profile paper_bench' in stdout
 
 
 def test_experiments_were_recorded_to_readable_mcap_bags(demo):
@@ -67,29 +72,26 @@ def test_identification_fits_every_model_above_its_floor(demo):
         assert row['spectral_radius'] < 1.0
         assert Path(row['model_path']).is_file()
     for gear in (1, 2):  # the richer structure beats the paper's on held-out data
-        assert table[f'gear{gear}_forward_best']['mean_held_out_fit_percent'] > \
-            table[f'gear{gear}_forward_paper']['mean_held_out_fit_percent']
+        assert table[f'gear{gear}_forward_best']['mean_held_out_fit_percent'] >= \
+            table[f'gear{gear}_forward_paper']['mean_held_out_fit_percent'] + BEST_MARGIN_POINTS
 
 
-def test_feedforward_pid_beats_pid_alone_on_every_group(demo):
+def test_feedforward_carries_the_load_on_every_group(demo):
+    """Issue #11's goals, on all ten groups.
+
+    FF + PID <= 0.5 x the paper's RMSE and <= 0.7 x PID alone; feedforward alone <= the
+    paper's RMSE (the paper's whole controller).
+    """
     _, _, results = demo
     tracking = results['tracking']
     assert len(tracking) == 10
     for name, row in tracking.items():
-        rmse = row['rmse_nm']
+        rmse, paper = row['rmse_nm'], row['paper_rmse_nm']
         assert set(rmse) == {'feedforward_pid', 'pid', 'feedforward'}
         assert all(math.isfinite(v) and v > 0 for v in rmse.values())
-        if row['below_drag_floor']:
-            # The reference dips below what the bench can make (its idle drag): that part
-            # of the error is the same for both, and the rest differs within the noise.
-            assert rmse['feedforward_pid'] < 1.05 * rmse['pid'], (name, rmse)
-        else:
-            assert rmse['feedforward_pid'] < 0.9 * rmse['pid'], (name, rmse)
-        assert rmse['feedforward_pid'] < rmse['feedforward'], (name, rmse)
-        assert row['paper_rmse_nm'] > 0
-    # the paper's groups with a 10 N*m bias are the ones below the floor (about 12-21 N*m)
-    assert {n for n, r in tracking.items() if r['below_drag_floor']} == {
-        'gear1_group_a', 'gear1_group_b', 'gear1_group_e', 'gear2_group_a', 'gear2_group_b'}
+        assert rmse['feedforward_pid'] <= 0.5 * paper, (name, rmse, paper)
+        assert rmse['feedforward_pid'] <= 0.7 * rmse['pid'], (name, rmse)
+        assert rmse['feedforward'] <= paper, (name, rmse, paper)
 
 
 def test_upshift_series_has_no_interlock_violations(demo):
@@ -109,6 +111,7 @@ def test_report_and_plots(demo):
     for heading in ('Identification experiments', 'Identification (DMDc)', 'Sine tracking',
                     'Upshift series'):
         assert heading in report
+    assert 'plant profile `paper_bench`' in report
     assert set(results['plots']) == {'fit_gear1', 'fit_gear2', 'tracking_gear1',
                                      'tracking_gear2', 'upshift_series'}
     import matplotlib.image

@@ -37,10 +37,19 @@ def test_launch_files_describe_the_setup(name, setup):
     spec = importlib.util.spec_from_file_location(f'{name}_launch', path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    from launch.actions import DeclareLaunchArgument
+    from launch_ros.actions import Node
+
     description = module.generate_launch_description()
-    nodes = description.entities
+    nodes = [e for e in description.entities if isinstance(e, Node)]
     assert [n.node_executable for n in nodes] == [e.executable for e in setup()]
     assert {n.node_package for n in nodes} == {'mrfdct_ros'}
+    arguments = {e.name: e for e in description.entities if isinstance(e, DeclareLaunchArgument)}
+    if name == 'sim':  # the plant profile is a launch argument, with its choices
+        assert arguments['plant_profile'].choices == ['hysteretic', 'paper_bench']
+        assert arguments['plant_profile'].default_value[0].text == 'paper_bench'
+    else:
+        assert not arguments
 
 
 @pytest.mark.parametrize('name', ['sim', 'bench'])

@@ -18,13 +18,15 @@ def test_shipped_programs_cover_both_gears_and_the_paper_frequencies():
             assert programs[f'gear{gear}_sine_{label}'].clutch == gear
 
 
-def test_sine_program_holds_then_starts_at_its_trough():
+def test_sine_program_rises_from_rest_then_starts_at_its_trough():
     t = np.arange(2000) * 0.001
     current = sine_current(2.0, 1.5, 0.6, 0.9, lead_in_s=0.5)
     assert len(current) == 2500
-    np.testing.assert_allclose(current[:500], 0.3)
+    assert current[0] == 0.0  # from rest: the bench is at zero before a program
+    assert np.all(np.diff(current[:500]) > 0)
     np.testing.assert_allclose(current[500:], 0.9 - 0.6 * np.cos(2 * np.pi * 1.5 * t))
-    assert np.abs(np.diff(current)).max() < 0.6 * 2 * np.pi * 1.5 * 0.001 * 1.01  # no step
+    # no step anywhere, the join at the trough included: the steepest change is the sine's
+    assert np.abs(np.diff(current)).max() < 0.6 * 2 * np.pi * 1.5 * 0.001 * 1.01
 
 
 @pytest.mark.parametrize('entry, message', [

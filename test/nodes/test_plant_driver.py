@@ -105,7 +105,7 @@ def test_command_reaches_the_plant_and_torque_comes_back(graph):
     by_index = {m.sample_index: m for m in ctl.measurements}
     assert list(by_index) == list(range(len(by_index)))  # every step, in order
     idle, loaded = by_index[40].output_torque_nm, by_index[600].output_torque_nm
-    assert 5.0 < idle < 20.0           # the drag floor
+    assert 0.0 < idle < 4.0            # the idle drag (paper_bench: 1.1 N*m)
     assert loaded > idle + 30.0        # 1.2 A on clutch 1 in gear 1
     assert by_index[600].clutch1_current_a == pytest.approx(1.2, abs=0.1)
     assert by_index[600].header.stamp.nanosec == 600 * 1_000_000  # sample clock in lockstep
@@ -468,11 +468,19 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     assert g.spin_until(lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9, 60), \
         g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
+    # The sample of the kill is found by its stamp (the realtime plant stamps each sample
+    # with the wall time it falls due): this process's view of the stream can lag the plant
+    # by seconds on a loaded machine, so the last sample received is not where the plant is.
+    killed_ns = time.time_ns()
     driver.kill()
     driver.wait(10)
     g.procs.remove(driver)
-    killed = ctl.truth[-1].sample_index
-    assert g.spin_until(lambda: ctl.truth[-1].sample_index >= killed + 1000, 30), g.logs()
+
+    def stamp_ns(t):
+        return t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+    assert g.spin_until(lambda: stamp_ns(ctl.truth[-1]) >= killed_ns + 1_000_000_000, 30), \
+        g.logs()
+    killed = next(t.sample_index for t in ctl.truth if stamp_ns(t) >= killed_ns)
     # 50 ms without a command, then the coils decay through the freewheel diode (L/R 30 ms)
     off = samples_until(ctl, killed, coils_off)
     print(f'[figure] driver killed (realtime): coils below 0.01 A {off} samples later')

@@ -63,11 +63,11 @@ def test_torque_current_loop_has_width_that_changes_with_frequency():
 def test_torque_saturates_near_the_configured_capacity():
     p = PlantParams()
     drag = p.drag_nm + p.viscous_nm_s * p.slip_speed_rad_s
-    for current in (2.0, 3.0, 6.0):
-        truth = run(constant(current, 0, 2000), i_max_a=6.0, supply_voltage_v=48.0).truth
+    for current in (2.0, 4.0, 10.0):
+        truth = run(constant(current, 0, 3000), i_max_a=10.0, supply_voltage_v=60.0).truth
         t1 = truth['clutch1_torque_nm'][-1] - drag
         assert t1 <= p.clutch1_capacity_nm + 1e-9
-    assert t1 > 0.97 * p.clutch1_capacity_nm  # 6 A: fully saturated
+    assert t1 > 0.97 * p.clutch1_capacity_nm  # 10 A: fully saturated
 
 
 def test_output_never_negative_and_never_below_the_idle_drag_floor():
@@ -79,7 +79,7 @@ def test_output_never_negative_and_never_below_the_idle_drag_floor():
         p.viscous_nm_s * p.slip_speed_rad_s
     floor = p.gear1_ratio * drag + drag
     assert truth['output_torque_nm'].min() >= floor - 1e-9
-    assert floor > 5.0  # several N*m
+    assert floor > 1.0  # paper_bench: 1.1 N*m, so a clip at zero would be caught
     assert truth['clutch1_coil_current_a'].max() <= p.i_max_a + 1e-12
 
 
