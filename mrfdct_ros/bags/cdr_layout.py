@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from rosbags.typesys.store import Typestore
 
-__all__ = ['PRIMITIVE_SIZES', 'Layout', 'field_layout', 'message_end', 'padding_mask']
+__all__ = ['PRIMITIVE_SIZES', 'Layout', 'field_layout', 'header_sample_index', 'message_end',
+           'padding_mask']
 
 CDR_HEADER_SIZE = 4
 
@@ -146,3 +147,18 @@ def field_layout(raw: bytes, typename: str, typestore: Typestore) -> Layout:
     """The Layout of one little-endian CDR message of typename."""
     walker = _walk(raw, typename, typestore, record=True)
     return Layout(walker.fields, tuple(walker.counts), walker.pos)
+
+
+def header_sample_index(raw: bytes) -> int:
+    """sample_index of a CDR message whose first fields are std_msgs/Header, uint64 sample_index.
+
+    (BenchMeasurement, ClutchCurrents, TorqueReference, ControllerState, PlantTruth.) Reads
+    two numbers at computed offsets instead of deserialising, so a 1 kHz capture can filter
+    on it cheaply.
+    """
+    order = '<' if raw[1] & 1 else '>'   # encapsulation: CDR_LE or CDR_BE
+    # header.stamp (int32, uint32), then frame_id: uint32 length (NUL included), characters
+    length = struct.unpack_from(order + 'I', raw, CDR_HEADER_SIZE + 8)[0]
+    position = CDR_HEADER_SIZE + 12 + length
+    position += -(position - CDR_HEADER_SIZE) % 8   # uint64 alignment, from the body's start
+    return struct.unpack_from(order + 'Q', raw, position)[0]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -39,6 +40,10 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def _reserve_domain(env: dict):
     """(context manager holding it, domain id): a ROS domain no other run here holds."""
     start = int(env.get('ROS_DOMAIN_ID') or os.getpid() % 100 + 1)
@@ -54,6 +59,8 @@ def _reserve_domain(env: dict):
 def main(argv=None) -> int:
     """Run the demo; exit 0 with the report written, 1 with a one-line reason."""
     args = _parser().parse_args(argv)
+    # SIGTERM (timeout, a CI runner, systemd) stops the nodes as Ctrl-C does: none outlive it
+    signal.signal(signal.SIGTERM, _interrupt)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     env.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
@@ -115,7 +122,8 @@ def _run(args, env: dict, domain: int) -> int:
                     raise DemoError(f'node {proc.name} exited with code {proc.returncode}: '
                                     + ' | '.join(tail))
         bench.health = healthy
-        bench.wait_for_graph()
+        hold = study.start_hold_index
+        bench.wait_for_graph(held_at=hold if hold >= 0 else None)
         started = time.monotonic()
         study.experiments(bench)
         if args.sample_bags:

@@ -12,7 +12,7 @@ import numpy as np
 import rclpy
 import yaml
 from mrfdct_interfaces.action import Identify, Shift
-from mrfdct_interfaces.msg import BenchMeasurement, GearState, TorqueReference
+from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, GearState, TorqueReference
 from mrfdct_interfaces.srv import StartCapture, StartScenario, StopCapture
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -26,7 +26,10 @@ from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 RECORD_QOS = QoSProfile(history=STREAM_QOS.history, depth=20000,
                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
 
-__all__ = ['RECORD_QOS', 'BenchClient', 'DemoError']
+__all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError']
+
+# A run is held this many samples after its last one: the bag and the window end past it.
+RUN_TAIL_SAMPLES = 20
 
 _PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
                     int: ('integer_value', ParameterType.PARAMETER_INTEGER),
@@ -53,12 +56,18 @@ class BenchClient:
         self.shift_results: list = []
         self.gear: GearState | None = None
         self.last_index = -1
+        self.last_command_index = -1   # of current_command: the commanding node's progress
+        # lockstep: the step the plant is held at while this client sets the next run up
+        # (plant parameter lockstep_hold_at_index); None: not held (or a realtime plant)
+        self.held_at: int | None = None
         node = self.node
         node.create_subscription(BenchMeasurement, f'{self.ns}/measurement', self._on_measurement,
                                  RECORD_QOS)
         node.create_subscription(TorqueReference, f'{self.ns}/torque_reference',
                                  self._on_reference, RECORD_QOS)
         node.create_subscription(GearState, f'{self.ns}/gear_state', self._on_gear, LATCHED_QOS)
+        node.create_subscription(ClutchCurrents, f'{self.ns}/current_command', self._on_command,
+                                 RECORD_QOS)
         node.create_subscription(Shift.Result, f'{self.ns}/shift_results',
                                  self.shift_results.append, 50)
         self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
@@ -72,6 +81,9 @@ class BenchClient:
         self.measurements.setdefault(msg.sample_index, (
             msg.clutch1_current_a, msg.clutch2_current_a, msg.output_torque_nm, msg.status))
         self.last_index = max(self.last_index, msg.sample_index)
+
+    def _on_command(self, msg: ClutchCurrents) -> None:
+        self.last_command_index = max(self.last_command_index, msg.sample_index)
 
     def _on_reference(self, msg: TorqueReference) -> None:
         self.references.setdefault(msg.sample_index, (msg.torque_nm, msg.gear))
@@ -149,16 +161,56 @@ class BenchClient:
             if not result.successful:
                 raise DemoError(f'{node_name}: parameter {name} refused: {result.reason}')
 
-    def wait_for_graph(self, timeout_s: float = 60.0) -> None:
-        """Until the bench advances and both action servers are up (services wait in call)."""
+    def wait_for_graph(self, timeout_s: float = 60.0, held_at: int | None = None) -> None:
+        """Until the bench advances and both action servers are up (services wait in call).
+
+        held_at: the step the plant was started held at; wait until it settles there.
+        """
         # a lockstep plant holds step 0 until a command answers it: advancing means the
         # node that has the currents hears the measurements
         self.spin_until(lambda: self.last_index >= 100, timeout_s, 'the bench to advance')
+        if held_at is not None:
+            # this client's command subscription may match only after the answer to held_at
+            # went by (discovery on a busy machine is slow), so none is asked for here;
+            # start() still checks that a run starts right after the hold
+            self._settle(held_at, timeout_s, command_index=-1)
         self.spin_until(self.identify_client.server_is_ready, timeout_s, 'the identify action')
         self.spin_until(self.shift_client.server_is_ready, timeout_s, 'the shift action')
 
+    def hold_at(self, index: int, timeout_s: float, what: str, progress=None) -> None:
+        """Release a held lockstep plant and hold it again at step index; wait until it is.
+
+        Everything this client does between runs (parameters, starts, captures, shifts)
+        then happens at a sample index, not at a wall-clock moment, so runs repeat to the
+        bit. Without a hold (realtime) it only waits for the sample.
+        """
+        if self.held_at is not None:
+            self.set_parameters('plant', lockstep_hold_at_index=int(index))
+        self.wait_for_sample(index, timeout_s, what, progress)
+        if self.held_at is not None:
+            self._settle(index, timeout_s)
+
+    def _settle(self, index: int, timeout_s: float, command_index: int | None = None) -> None:
+        # held at index: the commanding node has answered it and the scheduler has sent the
+        # next reference (it sends it again whenever the plant offers the step again), so
+        # whatever starts now starts at index + 1 in every node
+        command_index = index if command_index is None else command_index
+        try:
+            self.spin_until(lambda: self.last_index >= index and self.last_command_index >=
+                            command_index and index + 1 in self.references, timeout_s,
+                            f'the bench to settle at its hold, sample {index}')
+        except DemoError as exc:
+            raise DemoError(f'{exc} (latest measurement {self.last_index}, command '
+                            f'{self.last_command_index}, reference '
+                            f'{max(self.references, default=-1)})') from None
+        self.held_at = index
+
     def start_capture(self, bag_path, topics) -> None:
-        """Start recording topics to an MCAP bag through the identifier; wait until it hears."""
+        """Start recording topics to an MCAP bag through the identifier; wait until it hears.
+
+        Held, the bag starts at the sample after the hold (a sample-index window), so it
+        holds the same samples in every run.
+        """
         def subscriptions(topic):
             return {bytes(info.endpoint_gid) for info in
                     self.node.get_subscriptions_info_by_topic(topic)
@@ -166,7 +218,9 @@ class BenchClient:
 
         before = {t: subscriptions(t) for t in topics}
         reply = self.call(StartCapture, 'start_capture',
-                          StartCapture.Request(bag_path=str(bag_path), topics=list(topics)))
+                          StartCapture.Request(bag_path=str(bag_path), topics=list(topics),
+                                               first_sample_index=0 if self.held_at is None
+                                               else self.held_at + 1))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
         # the recorder's new subscriptions must be matched before the experiment starts; the
@@ -178,6 +232,11 @@ class BenchClient:
 
     def stop_capture(self) -> int:
         """Close the running capture; the number of messages written."""
+        if self.held_at is not None:
+            # The held step's messages are all published, but on a loaded machine some are
+            # still on their way to the recorder: give them a second (the bench is held, so
+            # waiting changes nothing), or a busy run's bag ends a sample short.
+            self.spin_for(1.0)
         reply = self.call(StopCapture, 'stop_capture', StopCapture.Request())
         if not reply.success:
             raise DemoError(f'stop capture: {reply.message}')
@@ -188,24 +247,36 @@ class BenchClient:
         reply = self.call(StartScenario, service, StartScenario.Request(scenario=name))
         if not reply.accepted:
             raise DemoError(f'{service} {name}: {reply.message}')
-        return int(reply.start_sample_index), int(round(reply.duration_s / 0.001))
+        start = int(reply.start_sample_index)
+        if self.held_at is not None and start != self.held_at + 1:
+            raise DemoError(f'{service} {name} started at sample {start}, not at '
+                            f'{self.held_at + 1} (the bench is held at {self.held_at})')
+        return start, int(round(reply.duration_s / 0.001))
 
     def run(self, service: str, name: str, timeout_s: float, progress=None) -> tuple[int, int]:
-        """Start a scenario or program and wait until its last sample is measured."""
+        """Start a scenario or program; hold (or wait) RUN_TAIL_SAMPLES after its last one."""
         start, samples = self.start(service, name)
-        self.wait_for_sample(start + samples + 20, timeout_s, f'{name} to finish', progress)
+        self.hold_at(start + samples + RUN_TAIL_SAMPLES, timeout_s, f'{name} to finish',
+                     progress)
         return start, samples
 
     def shift(self, target_gear: int, handover_time_s: float, timeout_s: float = 120.0):
-        """Shift action to target_gear (cosine profile); its result."""
+        """Shift action to target_gear (cosine profile); its result, then held again."""
         goal = Shift.Goal(target_gear=target_gear, handover_time_s=handover_time_s,
                           profile=Shift.Goal.PROFILE_COSINE)
         handle = self._future(self.shift_client.send_goal_async(goal), 30, 'the shift goal')
         if not handle.accepted:
             raise DemoError(f'shift to gear {target_gear} rejected (see the scheduler log)')
+        held = self.held_at
+        if held is not None:  # the shift starts at held + 1; hold well after its end
+            self.set_parameters('plant', lockstep_hold_at_index=held + 1 + int(
+                round(handover_time_s / 0.001)) + 500)
         result = self._future(handle.get_result_async(), timeout_s, 'the shift').result
         if not result.success:
             raise DemoError(f'shift to gear {target_gear}: {result.message}')
+        if held is not None:
+            self.hold_at(held + 1 + int(round(handover_time_s / 0.001)) + 500, timeout_s,
+                         f'the shift to gear {target_gear} to settle')
         return result
 
     def identify(self, bags, spec: str, hold_out, output_directory, timeout_s: float = 600.0):

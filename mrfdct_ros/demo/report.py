@@ -16,9 +16,38 @@ from mrfdct_ros.demo.study import HELD_OUT_HZ, hz_label  # noqa: E402
 from mrfdct_ros.ident.model import LinearModel  # noqa: E402
 from mrfdct_ros.paths import write_text_atomic  # noqa: E402
 
-__all__ = ['rmse_table', 'write_report']
+__all__ = ['repeatable_figures', 'rmse_table', 'write_report']
 
 _MODE_TITLES = {'feedforward_pid': 'FF + PID', 'pid': 'PID only', 'feedforward': 'FF only'}
+
+
+def repeatable_figures(results: dict) -> dict:
+    """Every figure of results.json that two lockstep runs must repeat to the bit.
+
+    Not in it: wall times, paths, model ids (random), and the message counts of bags that
+    also record gear_state (published on change and on the wall clock).
+    """
+    figures = {}
+    for name, row in results.get('experiments', {}).items():
+        figures[f'experiments.{name}.messages'] = row['messages']
+    for spec, row in results.get('identification', {}).items():
+        if 'refused' in row:
+            figures[f'identification.{spec}.refused'] = row['refused']
+            continue
+        figures[f'identification.{spec}.spectral_radius'] = row['spectral_radius']
+        figures[f'identification.{spec}.coefficients_sha256'] = row.get('coefficients_sha256')
+        for segment, fit in row['fits'].items():
+            for key in ('fit_percent', 'rmse', 'samples'):
+                figures[f'identification.{spec}.{segment}.{key}'] = fit[key]
+    for name, row in results.get('tracking', {}).items():
+        for mode, rmse in row['rmse_nm'].items():
+            figures[f'tracking.{name}.{mode}'] = rmse
+    for k, shift in enumerate(results.get('upshifts', {}).get('shifts', [])):
+        for key, value in shift.items():
+            figures[f'upshifts.{k}.{key}'] = value
+    if 'upshifts' in results:
+        figures['upshifts.driver_tie_up_samples'] = results['upshifts']['driver_tie_up_samples']
+    return figures
 
 
 def rmse_table(tracking: dict) -> str:

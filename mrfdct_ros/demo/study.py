@@ -20,6 +20,7 @@ from mrfdct_interfaces.msg import BenchMeasurement
 from mrfdct_ros.control.scheduler import load_scenarios
 from mrfdct_ros.demo.client import BenchClient, DemoError
 from mrfdct_ros.demo.setups import NodeLaunch, sim_setup
+from mrfdct_ros.ident.model import LinearModel
 from mrfdct_ros.paths import find_data
 
 __all__ = ['HELD_OUT_HZ', 'MODES', 'Plan', 'Study', 'hz_label']
@@ -30,6 +31,9 @@ IDENTIFIED = ('forward_paper', 'forward_best', 'inverse_paper', 'inverse_best')
 CAPTURED = ['/bench/measurement', '/bench/current_command']
 CONTROL_CAPTURED = ['/bench/measurement', '/bench/torque_reference', '/bench/gear_state']
 DT_S = 0.001
+# lockstep: the plant starts held here, and is held between runs from then on
+# (BenchClient.hold_at), so every run of the study starts on a planned sample index
+START_HOLD_INDEX = 500
 
 
 @dataclass
@@ -138,7 +142,8 @@ class Study:
             # config/plant.yaml and driver.yaml wait long enough in lockstep that a loaded
             # machine's stalls do not change the figures
             'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False,
-                      'profile': self.plan.plant_profile},
+                      'profile': self.plan.plant_profile,
+                      'lockstep_hold_at_index': self.start_hold_index},
             'shift_scheduler': {'scenario_file': str(self.config / 'scenarios.yaml')},
             # the excitation node has the currents first; the controller is enabled later
             'torque_controller': {'enabled': False, 'state_every_n': 50},
@@ -151,6 +156,11 @@ class Study:
         return [NodeLaunch(n.executable, n.config_files,
                            dict(n.params, **overrides.get(n.executable, {})))
                 for n in sim_setup()]
+
+    @property
+    def start_hold_index(self) -> int:
+        """Where the plant starts held (lockstep), -1 for none (realtime)."""
+        return START_HOLD_INDEX if self.plan.clock_mode == 'lockstep' else -1
 
     # --- phases --------------------------------------------------------------------------
 
@@ -203,6 +213,7 @@ class Study:
                     'gear': gear, 'direction': 'forward' if 'forward' in variant else 'inverse',
                     'structure': model.structure, 'model_id': model.model_id,
                     'model_path': result.model_paths[0], 'spectral_radius': model.spectral_radius,
+                    'coefficients_sha256': LinearModel.load(result.model_paths[0]).digest(),
                     'fits': fits, 'mean_held_out_fit_percent': float(np.mean(held)),
                     'seconds': time.monotonic() - started}
                 self.say(f'    {spec:<24} {model.structure:<10} held-out fit '
@@ -259,7 +270,8 @@ class Study:
         self._hand_over_to_controller(bench)
         self.identification(bench, variants=('inverse_local',), title='    local inverse '
                             'models per torque group (Identify action)')
-        bench.spin_for(1.0)  # the controller takes the models from the models topic
+        # the controller takes the models from the models topic (the bench is held meanwhile)
+        bench.spin_for(1.0)
         scenario = self.scenarios['upshift_series']
         before = len(bench.shift_results)
         bench.start_capture(self.bags / 'upshift_series', CONTROL_CAPTURED)

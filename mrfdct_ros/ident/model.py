@@ -7,6 +7,7 @@ regime and switches between them by an exogenous schedule; C, D and the state ar
 
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -291,6 +292,13 @@ class LinearModel:
         except yaml.YAMLError as exc:
             raise IdentificationError(f'{source}: not valid YAML ({exc})') from None
         return cls.from_dict(data, source)
+
+    def digest(self) -> str:
+        """SHA-256 of the matrices (A, B, C, D and the bank's), bit for bit: equal models."""
+        digest = hashlib.sha256()
+        for matrix in [self.a, self.b, self.c, self.d] + [m for ab in self.bank for m in ab]:
+            digest.update(np.ascontiguousarray(matrix, dtype='<f8').tobytes())
+        return digest.hexdigest()
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically: a temporary file in the same folder renamed into place."""

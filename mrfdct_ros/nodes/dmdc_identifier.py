@@ -30,6 +30,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
+from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices
+from mrfdct_ros.bags.cdr_layout import header_sample_index
 from mrfdct_ros.bags.reader import BagError, segments_from_bags
 from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.bags.writer import BagWriter
@@ -267,6 +269,11 @@ class DmdcIdentifierNode(Node):
             response.message = f'topics not on the graph yet: {missing}'
             return response
         try:
+            window = CaptureWindow(request.first_sample_index, request.last_sample_index)
+        except ValueError as exc:
+            response.message = f'capture to {request.bag_path}: {exc}'
+            return response
+        try:
             self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore,
                                      self.values['capture_compression'],
                                      flush_period_s=self.values['capture_flush_period_s'])
@@ -278,19 +285,29 @@ class DmdcIdentifierNode(Node):
             ros_type = known[topic][0]                     # e.g. mrfdct_interfaces/msg/X
             package, _, name = ros_type.split('/')
             module = __import__(f'{package}.msg', fromlist=[name])
+            msg_type = getattr(module, name)
+            indexed = list(msg_type.get_fields_and_field_types())[:2] == ['header',
+                                                                           'sample_index']
             self.capture_subs.append(self.create_subscription(
-                getattr(module, name), topic, self._recorder(topic, ros_type), CAPTURE_QOS,
-                raw=True))
+                msg_type, topic, self._recorder(topic, ros_type, window if indexed else None),
+                CAPTURE_QOS, raw=True))
         response.success = True
         response.bag_path = str(self.capture.path)
-        response.message = f'recording {topics}'
-        self.get_logger().info(f'capture to {self.capture.path}: {topics}')
+        response.message = f'recording {topics}' + (f', samples {window}' if window else '')
+        self.get_logger().info(f'capture to {self.capture.path}: {response.message}')
         return response
 
-    def _recorder(self, topic: str, ros_type: str):
+    def _recorder(self, topic: str, ros_type: str, window: CaptureWindow | None):
+        recent = RecentIndices()
+
         def record(raw: bytes):
-            if self.capture is not None:
-                self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
+            if self.capture is None:
+                return
+            if window is not None:
+                index = header_sample_index(raw)
+                if not window.contains(index) or not recent.add(index):
+                    return
+            self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
         return record
 
     def _flush_capture(self) -> None:

@@ -74,6 +74,12 @@ def _parameter_specs(profile: PlantProfile) -> dict[str, tuple]:
         'seed': (0, 'seed of every random draw (sensor noise), 0..2^32-1'),
         'publish_truth': (True, 'publish the ground-truth topic every step', True),
         'max_catch_up_steps': (50, 'realtime: most samples published in one timer tick'),
+        'lockstep_hold_at_index': (-1, 'lockstep: do not advance past this step (-1: never). '
+                                   'The plant waits there, offering the step every 0.5 s, and '
+                                   'keeps the first command for it; a later value (or -1) '
+                                   'releases it. Whoever sets up an experiment holds the '
+                                   'bench meanwhile, so each experiment starts on a sample '
+                                   'index, not on the wall clock'),
     }
     for f in fields(PlantParams):
         default = getattr(profile.params, f.name)
@@ -97,6 +103,9 @@ def _validate(values: dict) -> str | None:
         return f"command_timeout_s: must be positive, got {values['command_timeout_s']}"
     if not 0 <= values['seed'] < 2**32:
         return f"seed: must be within 0..2^32-1, got {values['seed']}"
+    if values['lockstep_hold_at_index'] < -1:
+        return (f"lockstep_hold_at_index: must be a step index or -1 (never), got "
+                f"{values['lockstep_hold_at_index']}")
     if values['max_catch_up_steps'] < 1:
         return f"max_catch_up_steps: must be at least 1, got {values['max_catch_up_steps']}"
     try:
@@ -121,7 +130,7 @@ class PlantNode(Node):
         except ParameterError as exc:
             raise ValueError(f'plant: invalid parameters: {exc}') from None
         self._specs = _parameter_specs(profile)
-        declare_parameters(self, self._specs, _validate)
+        declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)
         self.lockstep = values['clock_mode'] == 'lockstep'
         self._build(values)
@@ -144,7 +153,18 @@ class PlantNode(Node):
             f"plant ready: profile {profile.name}, {values['clock_mode']} mode, "
             f"dt {self.plant.params.sample_time_s} s, seed {values['seed']}")
 
+    def _validate_and_apply(self, values: dict) -> str | None:
+        error = _validate(values)
+        if error is None:  # the lockstep timer releases a held step (not this callback)
+            self.hold_at = int(values['lockstep_hold_at_index'])
+        return error
+
+    def _held(self) -> bool:
+        return 0 <= self.hold_at <= self.plant.step_index
+
     def _build(self, values: dict) -> None:
+        self.hold_at = int(values['lockstep_hold_at_index'])
+        self.held_answer = None  # the first command for a held step, applied on release
         self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))
         self.timeout_s = float(values['lockstep_timeout_s'])
         self.command_timeout_s = float(values['command_timeout_s'])
@@ -208,6 +228,10 @@ class PlantNode(Node):
             self.stale += 1  # a late duplicate or a command for another step
             return
         self.started = True
+        if self._held():
+            if self.held_answer is None:  # the first answer counts, as without a hold
+                self.held_answer = command
+            return
         self.held_command = command
         self._advance(command)
 
@@ -217,6 +241,15 @@ class PlantNode(Node):
         if not self.started:
             # nobody is driving yet: offer step 0 again (for whoever joins), do not advance
             if since_publish >= min(self.timeout_s, _OFFER_PERIOD_S):
+                self._publish()
+            return
+        if self.held_answer is not None and not self._held():
+            command, self.held_answer = self.held_answer, None  # released
+            self.held_command = command
+            self._advance(command)
+            return
+        if self._held():
+            if since_publish >= _ALIVE_PERIOD_S:  # held on purpose: alive, never a miss
                 self._publish()
             return
         if waiting < self.timeout_s:

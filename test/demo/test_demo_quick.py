@@ -12,7 +12,9 @@ import pytest
 pytest.importorskip('rclpy')
 
 from mrfdct_ros.bags.reader import segments_from_bags  # noqa: E402
+from mrfdct_ros.demo.client import RUN_TAIL_SAMPLES  # noqa: E402
 from mrfdct_ros.demo.processes import venv_executable  # noqa: E402
+from mrfdct_ros.demo.report import repeatable_figures  # noqa: E402
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 # Floors of the held-out free-run fit for the quick plan's 8 s excitation runs on the
@@ -23,13 +25,44 @@ BEST_MARGIN_POINTS = 5.0   # docs/plant_calibration.md: the richer structure mus
 
 
 @pytest.fixture(scope='module')
-def demo(ros_env, tmp_path_factory):
-    out = tmp_path_factory.mktemp('demo')
-    run = subprocess.run([str(venv_executable('mrfdct_ros', 'mrfdct-demo')), '--quick',
-                          '--out', str(out)], env=ros_env, capture_output=True, text=True,
-                         timeout=900)
-    assert run.returncode == 0, f'{run.stdout[-3000:]}\n{run.stderr[-3000:]}'
-    return out, run.stdout, json.loads((out / 'results.json').read_text())
+def demo_pair(ros_env, tmp_path_factory):
+    """Two quick runs at the same time: (out, stdout, results) of each.
+
+    Each runs in a ROS domain of its own (the demo reserves a free one). Running them
+    together loads the machine as two CPU burners would, which is when a wall-clock
+    dependence would show.
+    """
+    outs = [tmp_path_factory.mktemp(f'demo{k}') for k in (1, 2)]
+    procs = [subprocess.Popen([str(venv_executable('mrfdct_ros', 'mrfdct-demo')), '--quick',
+                               '--out', str(out)], env=ros_env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for out in outs]
+    runs = []
+    try:
+        for proc, out in zip(procs, outs, strict=True):
+            stdout, stderr = proc.communicate(timeout=1500)
+            assert proc.returncode == 0, f'{stdout[-3000:]}\n{stderr[-3000:]}'
+            runs.append((out, stdout, json.loads((out / 'results.json').read_text())))
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.terminate()  # the demo stops its nodes on SIGTERM
+                proc.wait(60)
+    return runs
+
+
+@pytest.fixture(scope='module')
+def demo(demo_pair):
+    return demo_pair[0]
+
+
+def test_two_quick_runs_repeat_every_figure_to_the_bit(demo_pair):
+    """Issue #11 item 5: the bench is held between runs, so each starts on a sample index."""
+    first, second = (repeatable_figures(results) for _, _, results in demo_pair)
+    assert len(first) > 250  # fits, model digests, every RMSE, every shift figure
+    assert sum(k.endswith('coefficients_sha256') for k in first) == 10
+    differing = {k: (first[k], second.get(k)) for k in first if first[k] != second.get(k)}
+    assert not differing, differing
+    assert first.keys() == second.keys()
 
 
 def test_progress_and_the_rmse_table_beside_the_paper(demo):
@@ -50,8 +83,9 @@ def test_experiments_were_recorded_to_readable_mcap_bags(demo):
     for name, row in experiments.items():
         bag = Path(row['bag'])
         assert bag == out / 'bags' / name and (bag / 'metadata.yaml').is_file()
-        # about one measurement and one command per sample, plus the idle ends
-        assert row['messages'] >= 2 * row['duration_s'] * 1000
+        # one measurement and one command per sample: the capture's sample window runs from
+        # the sample after the hold to the next hold, RUN_TAIL_SAMPLES after the program
+        assert row['messages'] == 2 * (round(row['duration_s'] * 1000) + RUN_TAIL_SAMPLES + 1)
     segment = segments_from_bags([out / 'bags' / 'gear2_excitation'],
                                  {'i': '/bench/measurement:clutch2_current_a'}, 0.001)[0]
     assert len(segment) >= 8000 and np.ptp(segment.channels['i']) > 1.0

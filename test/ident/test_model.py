@@ -94,6 +94,17 @@ def test_yaml_round_trip_is_bit_exact(model, tmp_path):
     assert loaded.to_yaml() == model.to_yaml()
     assert loaded.spec == model.spec
     assert os.listdir(tmp_path) == ['model.yaml']
+    assert loaded.digest() == model.digest()  # what two demo runs compare
+
+
+def test_the_digest_sees_the_last_bit_of_every_matrix(model):
+    import copy
+
+    for name in ('a', 'b', 'c', 'd'):
+        changed = copy.deepcopy(model)
+        matrix = getattr(changed, name)
+        matrix.flat[-1] = np.nextafter(matrix.flat[-1], np.inf)
+        assert changed.digest() != model.digest(), name
 
 
 def test_failed_save_leaves_nothing_behind(model, tmp_path, monkeypatch):

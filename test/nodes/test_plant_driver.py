@@ -594,3 +594,37 @@ def test_invalid_start_parameters_exit_with_one_clear_line(ros_env, tmp_path, ex
     assert result.returncode == 2
     assert message in result.stdout
     assert 'Traceback' not in result.stdout + result.stderr
+
+
+def set_plant_hold(g, index):
+    client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
+    request = SetParameters.Request(parameters=[Parameter(
+        name='lockstep_hold_at_index', value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=index))])
+    assert g.call(client, request).results[0].successful
+
+
+def test_a_held_lockstep_plant_waits_at_its_step_and_resumes_where_released(graph):
+    """The demo holds the bench between runs so that each starts on a sample index."""
+    # a step timeout shorter than the hold: a hold is never a missed command
+    g = graph(plant_params={'lockstep_hold_at_index': 300, 'lockstep_timeout_s': 0.5})
+    ctl = ScriptedController(g, lambda k: (0.8, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 300, 60), g.logs()
+    # longer than the step timeout and than the driver's 1.5 s plant-silence fault
+    g.spin_until(lambda: False, 2.5)
+    assert ctl.last_index() == 300, 'the plant went past its hold'
+    assert len([m for m in ctl.measurements if m.sample_index == 300]) >= 3  # offered again
+    set_plant_hold(g, 600)
+    assert g.spin_until(lambda: ctl.last_index() >= 600, 60), g.logs()
+    g.spin_until(lambda: False, 0.6)
+    assert ctl.last_index() == 600
+    set_plant_hold(g, -1)
+    assert g.spin_until(lambda: ctl.last_index() >= 700, 60), g.logs()
+    indices = sorted({m.sample_index for m in ctl.measurements})
+    assert indices == list(range(len(indices)))  # no step skipped across the holds
+    assert all(m.status == STATUS.STATUS_OK for m in ctl.measurements
+               if m.sample_index > 100), 'the driver faulted during a hold'
+    # step 301 was advanced with the answer to 300 (the held step), not with zero coils
+    truth = {t.sample_index: t for t in ctl.truth}
+    assert truth[302].clutch1_coil_current_a > truth[300].clutch1_coil_current_a * 0.99
+    assert 'no coil_drive command' not in g.logs()
