@@ -182,11 +182,19 @@ def main(argv=None):
                   f"{row['latency_p99_ms']:.3f} ms, {row['commands_per_s']:.0f} commands/s, "
                   f"missed deadlines {row['missed_deadlines_per_1000']:.1f} per 1000")
     results['paper_groups'] = paper_groups(models)
-    print(f'\n{"group":>15} {"paper":>7} {"FF+PID":>7} {"PID":>7} {"FF":>7}  (RMSE, N*m)')
+    # issue #11's goals: FF+PID <= 0.5 x paper and <= 0.7 x PID; FF alone <= paper
+    print(f'\n{"group":>15} {"paper":>7} {"FF+PID":>7} {"PID":>7} {"FF":>7}  (RMSE, N*m)'
+          '   FF+PID/paper (<= 0.5)  FF+PID/PID (<= 0.7)  FF/paper (<= 1)')
     for row in results['paper_groups']:
-        flag = '' if row['feedforward_pid'] <= row['paper_rmse_nm'] else '  above paper'
+        ratios = (row['feedforward_pid'] / row['paper_rmse_nm'],
+                  row['feedforward_pid'] / row['pid'], row['feedforward'] / row['paper_rmse_nm'])
+        row['goals_met'] = bool(ratios[0] <= 0.5 and ratios[1] <= 0.7 and ratios[2] <= 1.0)
         print(f"{row['scenario']:>15} {row['paper_rmse_nm']:7.3f} {row['feedforward_pid']:7.3f} "
-              f"{row['pid']:7.3f} {row['feedforward']:7.3f}{flag}")
+              f"{row['pid']:7.3f} {row['feedforward']:7.3f}   {ratios[0]:20.2f}  "
+              f"{ratios[1]:19.2f}  {ratios[2]:15.2f}{'' if row['goals_met'] else '  MISSED'}")
+    met = sum(row['goals_met'] for row in results['paper_groups'])
+    print(f"feedforward goals met on {met} of {len(results['paper_groups'])} groups "
+          '(plant profile paper_bench, batch closed loop)')
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=1))
     print(f'wrote {args.out}')

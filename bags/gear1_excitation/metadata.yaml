@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 27724311520
+    nanoseconds: 25092163427
   files:
   - duration:
-      nanoseconds: 27724311520
-    message_count: 31036
+      nanoseconds: 25092163427
+    message_count: 30042
     path: gear1_excitation.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399527411980527
-  message_count: 31036
+      nanoseconds_since_epoch: 1797402593495561419
+  message_count: 30042
   relative_file_paths:
   - gear1_excitation.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399527411980527
+    nanoseconds_since_epoch: 1797402593495561419
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 15518
+  - message_count: 15021
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/ClutchCurrents
       type_description_hash: 
         RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
-  - message_count: 15518
+  - message_count: 15021
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []

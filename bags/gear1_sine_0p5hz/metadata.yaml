@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 8785772658
+    nanoseconds: 7023364043
   files:
   - duration:
-      nanoseconds: 8785772658
-    message_count: 10104
+      nanoseconds: 7023364043
+    message_count: 9042
     path: gear1_sine_0p5hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399555174984703
-  message_count: 10104
+      nanoseconds_since_epoch: 1797402619626721892
+  message_count: 9042
   relative_file_paths:
   - gear1_sine_0p5hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399555174984703
+    nanoseconds_since_epoch: 1797402619626721892
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 5052
+  - message_count: 4521
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 5052
+  - message_count: 4521
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

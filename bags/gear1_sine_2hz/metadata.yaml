@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 5769128560
+    nanoseconds: 3878987675
   files:
   - duration:
-      nanoseconds: 5769128560
-    message_count: 6210
+      nanoseconds: 3878987675
+    message_count: 5042
     path: gear1_sine_2hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399569449922277
-  message_count: 6210
+      nanoseconds_since_epoch: 1797402632114488847
+  message_count: 5042
   relative_file_paths:
   - gear1_sine_2hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399569449922277
+    nanoseconds_since_epoch: 1797402632114488847
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3105
+  - message_count: 2521
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 3105
+  - message_count: 2521
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

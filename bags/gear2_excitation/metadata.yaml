@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 29299428501
+    nanoseconds: 24277694336
   files:
   - duration:
-      nanoseconds: 29299428501
-    message_count: 31032
+      nanoseconds: 24277694336
+    message_count: 30042
     path: gear2_excitation.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399575252393087
-  message_count: 31032
+      nanoseconds_since_epoch: 1797402637024529080
+  message_count: 30042
   relative_file_paths:
   - gear2_excitation.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399575252393087
+    nanoseconds_since_epoch: 1797402637024529080
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 15516
+  - message_count: 15021
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 15516
+  - message_count: 15021
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

@@ -3,31 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 6138098630
+    nanoseconds: 4481677624
   files:
   - duration:
-      nanoseconds: 6138098630
-    message_count: 6196
+      nanoseconds: 4481677624
+    message_count: 5042
     path: gear2_sine_1hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399604591731749
-  message_count: 6196
+      nanoseconds_since_epoch: 1797402662334803413
+  message_count: 5042
   relative_file_paths:
   - gear2_sine_1hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399604591731749
+    nanoseconds_since_epoch: 1797402662334803413
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3099
-    topic_metadata:
-      name: /bench/measurement
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: mrfdct_interfaces/msg/BenchMeasurement
-      type_description_hash: 
-        RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 3097
+  - message_count: 2521
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []
@@ -35,4 +27,12 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/ClutchCurrents
       type_description_hash: 
         RIHS01_c8ba0e2570ae9c6fd840dd0cf1b0e53229b56eb61a134c22626845e6e6d7e09e
+  - message_count: 2521
+    topic_metadata:
+      name: /bench/measurement
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/BenchMeasurement
+      type_description_hash: 
+        RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
   version: 9

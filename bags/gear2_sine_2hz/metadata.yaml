@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 6096031454
+    nanoseconds: 4220856370
   files:
   - duration:
-      nanoseconds: 6096031454
-    message_count: 6093
+      nanoseconds: 4220856370
+    message_count: 5042
     path: gear2_sine_2hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399617408736493
-  message_count: 6093
+      nanoseconds_since_epoch: 1797402673344869102
+  message_count: 5042
   relative_file_paths:
   - gear2_sine_2hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399617408736493
+    nanoseconds_since_epoch: 1797402673344869102
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3047
+  - message_count: 2521
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 3046
+  - message_count: 2521
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

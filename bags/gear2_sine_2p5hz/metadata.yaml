@@ -3,23 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 5624610658
+    nanoseconds: 3891189361
   files:
   - duration:
-      nanoseconds: 5624610658
-    message_count: 6097
+      nanoseconds: 3891189361
+    message_count: 5042
     path: gear2_sine_2p5hz.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399623553577951
-  message_count: 6097
+      nanoseconds_since_epoch: 1797402678595407567
+  message_count: 5042
   relative_file_paths:
   - gear2_sine_2p5hz.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399623553577951
+    nanoseconds_since_epoch: 1797402678595407567
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3049
+  - message_count: 2521
     topic_metadata:
       name: /bench/measurement
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/BenchMeasurement
       type_description_hash: 
         RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 3048
+  - message_count: 2521
     topic_metadata:
       name: /bench/current_command
       offered_qos_profiles: []

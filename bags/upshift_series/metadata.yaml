@@ -3,31 +3,23 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 21386874121
+    nanoseconds: 18659629563
   files:
   - duration:
-      nanoseconds: 21386874121
-    message_count: 22071
+      nanoseconds: 18659629563
+    message_count: 21011
     path: upshift_series.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797399631779274113
-  message_count: 22071
+      nanoseconds_since_epoch: 1797402685214506202
+  message_count: 21011
   relative_file_paths:
   - upshift_series.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797399631779274113
+    nanoseconds_since_epoch: 1797402685214506202
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 10952
-    topic_metadata:
-      name: /bench/measurement
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: mrfdct_interfaces/msg/BenchMeasurement
-      type_description_hash: 
-        RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
-  - message_count: 10950
+  - message_count: 10421
     topic_metadata:
       name: /bench/torque_reference
       offered_qos_profiles: []
@@ -35,6 +27,14 @@ rosbag2_bagfile_information:
       type: mrfdct_interfaces/msg/TorqueReference
       type_description_hash: 
         RIHS01_268eaeb7f136c565410793bf80e0065907cbbb640e813959d307b32fc1a0cbe5
+  - message_count: 10421
+    topic_metadata:
+      name: /bench/measurement
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: mrfdct_interfaces/msg/BenchMeasurement
+      type_description_hash: 
+        RIHS01_fb278b94482fe975bfca168b9fa58cac489158e1994bacdac8ff050a9d276822
   - message_count: 169
     topic_metadata:
       name: /bench/gear_state

@@ -206,29 +206,20 @@ class BenchClient:
         self.held_at = index
 
     def start_capture(self, bag_path, topics) -> None:
-        """Start recording topics to an MCAP bag through the identifier; wait until it hears.
+        """Start recording topics to an MCAP bag through the identifier.
 
-        Held, the bag starts at the sample after the hold (a sample-index window), so it
-        holds the same samples in every run.
+        The identifier replies once every publisher has matched its new subscriptions, so
+        the bag misses nothing from then on. Held, the bag starts at the sample after the
+        hold (a sample-index window), so it holds the same samples in every run.
         """
-        def subscriptions(topic):
-            return {bytes(info.endpoint_gid) for info in
-                    self.node.get_subscriptions_info_by_topic(topic)
-                    if info.node_name == 'dmdc_identifier'}
-
-        before = {t: subscriptions(t) for t in topics}
         reply = self.call(StartCapture, 'start_capture',
                           StartCapture.Request(bag_path=str(bag_path), topics=list(topics),
                                                first_sample_index=0 if self.held_at is None
                                                else self.held_at + 1))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
-        # the recorder's new subscriptions must be matched before the experiment starts; the
-        # publishers match them a little later than this node sees them (0.2 s was seen to
-        # cost the first capture of a fresh run 44 samples), so give them a second
-        self.spin_until(lambda: all(subscriptions(t) - old for t, old in before.items()), 30,
-                        f'the capture subscriptions of {bag_path}')
-        self.spin_for(1.0)
+        if 'not yet matched' in reply.message:
+            raise DemoError(f'capture to {bag_path}: {reply.message}')
 
     def stop_capture(self) -> int:
         """Close the running capture; the number of messages written."""

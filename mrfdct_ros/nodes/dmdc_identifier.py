@@ -49,6 +49,8 @@ from mrfdct_ros.paths import find_data
 
 __all__ = ['DmdcIdentifierNode', 'main']
 
+# Longest wait in start_capture for the topics' publishers to match the new subscriptions, s
+_CAPTURE_MATCH_WAIT_S = 10.0
 # Seconds of a 1 kHz bench while the node is busy (a capture must not drop); Fast DDS caps
 # a reader's history at 5000 samples by default (max_samples), so deeper would not hold more.
 CAPTURE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -291,11 +293,29 @@ class DmdcIdentifierNode(Node):
             self.capture_subs.append(self.create_subscription(
                 msg_type, topic, self._recorder(topic, ros_type, window if indexed else None),
                 CAPTURE_QOS, raw=True))
+        unmatched = self._wait_for_publishers(topics)
         response.success = True
         response.bag_path = str(self.capture.path)
-        response.message = f'recording {topics}' + (f', samples {window}' if window else '')
+        response.message = f'recording {topics}' + (f', samples {window}' if window else '') + (
+            f'; not yet matched by every publisher of {unmatched}' if unmatched else '')
         self.get_logger().info(f'capture to {self.capture.path}: {response.message}')
         return response
+
+    def _wait_for_publishers(self, topics: list[str]) -> list[str]:
+        """Until every publisher on the graph has matched its capture subscription (bounded).
+
+        A publisher matches a new subscription some time after it appears (over a second on
+        a loaded machine), and what it sends before is not recorded. DDS matches on its own
+        threads, so waiting here needs no spinning; the reply then says the bag is complete
+        from now on. Returns the topics still short of a publisher at the bound.
+        """
+        deadline = time.monotonic() + _CAPTURE_MATCH_WAIT_S
+        while True:
+            short = [t for t, sub in zip(topics, self.capture_subs, strict=True)
+                     if sub.get_publisher_count() < self.count_publishers(t)]
+            if not short or time.monotonic() > deadline:
+                return short
+            time.sleep(0.01)
 
     def _recorder(self, topic: str, ros_type: str, window: CaptureWindow | None):
         recent = RecentIndices()

@@ -182,6 +182,44 @@ def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
         g.close()
 
 
+def test_a_capture_records_from_its_reply_on_in_its_sample_window(ros_env, tmp_path):
+    """start_capture replies once every publisher has matched it; the window holds once."""
+    from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
+
+    g = Graph(ros_env, tmp_path)
+    node = None
+    try:
+        pub = g.node.create_publisher(BenchMeasurement, '/bench/indexed', CAPTURE_QOS)
+        node = DmdcIdentifierNode(context=g.context)  # in this process, never spun
+        assert g.spin_until(lambda: '/bench/indexed' in dict(node.get_topic_names_and_types()),
+                            30)
+        reply = node._on_start_capture(StartCapture.Request(
+            bag_path=str(tmp_path / 'indexed'), topics=['/bench/indexed'],
+            first_sample_index=100, last_sample_index=2000), StartCapture.Response())
+        assert reply.success and 'samples 100..2000' in reply.message, reply.message
+        # no wait for the match here: the reply came after it
+        for k in range(3000):
+            # every 7th step offered again with the one before it, as a waiting lockstep
+            # bench and the scheduler do
+            for index in ([k, k - 1, k] if k % 7 == 0 and k else [k]):
+                pub.publish(BenchMeasurement(sample_index=index, output_torque_nm=float(k)))
+        time.sleep(2.0)  # DDS fills the capture's queue; no callback runs meanwhile
+        stop = node._on_stop_capture(StopCapture.Request(), StopCapture.Response())
+        assert stop.success, stop.message
+        series = read_series(stop.bag_path, {'k': '/bench/indexed:sample_index'}, 'log')
+        np.testing.assert_array_equal(series['k'][1], np.arange(100, 2001))
+        refused = node._on_start_capture(StartCapture.Request(
+            bag_path=str(tmp_path / 'backwards'), topics=['/bench/indexed'],
+            first_sample_index=50, last_sample_index=10), StartCapture.Response())
+        assert not refused.success and 'last_sample_index 10 is before first_sample_index' \
+            ' 50' in refused.message
+        assert not (tmp_path / 'backwards').exists()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        g.close()
+
+
 def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
     """SIGKILL of the identifier at random moments of a live capture, then the repair."""
     import subprocess
