@@ -227,7 +227,7 @@ class BenchClient:
             # The held step's messages are all published, but on a loaded machine some are
             # still on their way to the recorder: give them a second (the bench is held, so
             # waiting changes nothing), or a busy run's bag ends a sample short.
-            self.spin_for(1.0)
+            self.spin_for(0.5)
         reply = self.call(StopCapture, 'stop_capture', StopCapture.Request())
         if not reply.success:
             raise DemoError(f'stop capture: {reply.message}')

@@ -95,7 +95,8 @@ def run_group(g, recorder):
     return recorder.rmse(start + 600, start + steps)  # after the settling hold
 
 
-def test_feedforward_pid_beats_pid_alone_and_feedforward_alone(ros_env, tmp_path, model_dir):
+def test_feedforward_carries_the_load_over_dds(ros_env, tmp_path, model_dir):
+    """Issue #11's goals on the paper's group b (RMSE 4.54 N*m), through the real nodes."""
     g, recorder = start_graph(ros_env, tmp_path, model_dir)
     try:
         assert g.spin_until(lambda: recorder.last() > 100, 60), g.logs()
@@ -103,8 +104,9 @@ def test_feedforward_pid_beats_pid_alone_and_feedforward_alone(ros_env, tmp_path
         for mode in ('feedforward_pid', 'pid', 'feedforward'):
             set_mode(g, mode)
             rmse[mode] = run_group(g, recorder)
-        assert rmse['feedforward_pid'] < rmse['pid'] < rmse['feedforward'], rmse
-        assert rmse['feedforward_pid'] < 4.54  # the paper's group b
+        assert rmse['feedforward_pid'] <= 0.5 * 4.54, rmse
+        assert rmse['feedforward_pid'] <= 0.7 * rmse['pid'], rmse
+        assert rmse['feedforward'] <= 4.54, rmse  # the inverse model alone beats the paper
     finally:
         g.close()
 
@@ -229,9 +231,11 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         processes.stop(scheduler)
         assert g.spin_until(lambda: states[-1].clutch1_command_a == 0.0 and
                             not states[-1].enabled, 30), g.logs()
+        # from there the coil decays through the freewheel diode (L/R 30 ms): from the ~1 A
+        # it carried, below 0.01 A in about 70 ms
         mark = recorder.last()
-        assert g.spin_until(lambda: recorder.last() > mark + 20, 30)
-        assert recorder.truth[-1].clutch1_coil_current_a < 0.3
+        assert g.spin_until(lambda: recorder.last() > mark + 150, 30)
+        assert recorder.truth[-1].clutch1_coil_current_a < 0.01
     finally:
         g.close()
 
