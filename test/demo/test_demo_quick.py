@@ -88,7 +88,9 @@ def test_experiments_were_recorded_to_readable_mcap_bags(demo):
         assert row['messages'] == 2 * (round(row['duration_s'] * 1000) + RUN_TAIL_SAMPLES + 1)
     segment = segments_from_bags([out / 'bags' / 'gear2_excitation'],
                                  {'i': '/bench/measurement:clutch2_current_a'}, 0.001)[0]
-    assert len(segment) >= 8000 and np.ptp(segment.channels['i']) > 1.0
+    # the quick plan's 6 s excitation run and its ends
+    assert len(segment) >= results['run']['plan']['excitation_s'] * 1000 \
+        and np.ptp(segment.channels['i']) > 1.0
 
 
 def test_identification_fits_every_model_above_its_floor(demo):
