@@ -26,9 +26,13 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 # keep a second of samples: a reliable reader that falls behind for less than that (a recorder
 # on a busy machine) still gets every one. Depth does not enter QoS compatibility, and readers
 # keep their own depth, so a controller sees no more stale samples than before.
+# Transient-local, so that a recorder that asks for it (a capture with a sample window) gets
+# the samples sent before its subscription matched: a publisher can match a new reader over
+# a second late on a loaded machine. Volatile readers (the nodes, ros2 topic echo) match it
+# as before and get no history.
 RECORDED_STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                                  reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.VOLATILE)
+                                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # A control loop's input: only the newest sample counts, so none queue up behind a stall.
 NEWEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,

@@ -27,7 +27,7 @@ from mrfdct_interfaces.srv import StartCapture, StopCapture
 from rclpy.action import ActionServer, CancelResponse
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
 from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices
@@ -54,6 +54,8 @@ _CAPTURE_MATCH_WAIT_S = 10.0
 # Seconds of a 1 kHz bench while the node is busy (a capture must not drop); Fast DDS caps
 # a reader's history at 5000 samples by default (max_samples), so deeper would not hold more.
 CAPTURE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+CAPTURE_LATE_JOINER_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
+                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class _Cancelled(Exception):
@@ -292,7 +294,7 @@ class DmdcIdentifierNode(Node):
                                                                            'sample_index']
             self.capture_subs.append(self.create_subscription(
                 msg_type, topic, self._recorder(topic, ros_type, window if indexed else None),
-                CAPTURE_QOS, raw=True))
+                self._capture_qos(topic, indexed and window.first > 0), raw=True))
         unmatched = self._wait_for_publishers(topics)
         response.success = True
         response.bag_path = str(self.capture.path)
@@ -300,6 +302,19 @@ class DmdcIdentifierNode(Node):
             f'; not yet matched by every publisher of {unmatched}' if unmatched else '')
         self.get_logger().info(f'capture to {self.capture.path}: {response.message}')
         return response
+
+    def _capture_qos(self, topic: str, windowed: bool) -> QoSProfile:
+        """The QoS of a capture subscription on topic.
+
+        Transient-local where the window starts at a sample and every publisher keeps a
+        history: the samples sent before the match are then delivered, and the window keeps
+        those it asked for. Volatile otherwise (compatible with any publisher).
+        """
+        publishers = self.get_publishers_info_by_topic(topic)
+        if windowed and publishers and all(
+                p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers):
+            return CAPTURE_LATE_JOINER_QOS
+        return CAPTURE_QOS
 
     def _wait_for_publishers(self, topics: list[str]) -> list[str]:
         """Until every publisher on the graph has matched its capture subscription (bounded).

@@ -17,7 +17,13 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from mrfdct_ros.ident.excitation import ProgramError, load_programs
-from mrfdct_ros.nodes.common import STREAM_QOS, declare_parameters, parameter_values, run_node
+from mrfdct_ros.nodes.common import (
+    RECORDED_STREAM_QOS,
+    STREAM_QOS,
+    declare_parameters,
+    parameter_values,
+    run_node,
+)
 from mrfdct_ros.paths import find_data
 
 __all__ = ['ExcitationNode', 'main']
@@ -55,7 +61,8 @@ class ExcitationNode(Node):
         self.program = None       # the running CurrentProgram
         self.start_index = None   # sample index of its first sample
         self.last_index = None
-        self.command_pub = self.create_publisher(ClutchCurrents, 'current_command', STREAM_QOS)
+        self.command_pub = self.create_publisher(ClutchCurrents, 'current_command',
+                                                 RECORDED_STREAM_QOS)
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
                                  STREAM_QOS)
         self.create_service(StartScenario, '~/start_program', self._on_start)

@@ -142,7 +142,8 @@ class TorqueControllerNode(Node):
         self.last_measurement_wall = None
         self.last_index = -1
         self.last_commands = np.zeros(2)
-        self.command_pub = self.create_publisher(ClutchCurrents, 'current_command', STREAM_QOS)
+        self.command_pub = self.create_publisher(ClutchCurrents, 'current_command',
+                                                 RECORDED_STREAM_QOS)
         self.state_pub = self.create_publisher(ControllerState, 'controller_state',
                                                RECORDED_STREAM_QOS)
         # Depth 1: after a stall only the newest measurement is handled, never a queue of
