@@ -260,14 +260,13 @@ class BenchClient:
             raise DemoError(f'shift to gear {target_gear} rejected (see the scheduler log)')
         held = self.held_at
         if held is not None:  # the shift starts at held + 1; hold well after its end
-            self.set_parameters('plant', lockstep_hold_at_index=held + 1 + int(
-                round(handover_time_s / 0.001)) + 500)
+            settled = held + 1 + int(round(handover_time_s / 0.001)) + 500
+            self.set_parameters('plant', lockstep_hold_at_index=settled)
         result = self._future(handle.get_result_async(), timeout_s, 'the shift').result
         if not result.success:
             raise DemoError(f'shift to gear {target_gear}: {result.message}')
         if held is not None:
-            self.hold_at(held + 1 + int(round(handover_time_s / 0.001)) + 500, timeout_s,
-                         f'the shift to gear {target_gear} to settle')
+            self.hold_at(settled, timeout_s, f'the shift to gear {target_gear} to settle')
         return result
 
     def identify(self, bags, spec: str, hold_out, output_directory, timeout_s: float = 600.0):

@@ -151,19 +151,24 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         g.close()
 
 
+def unspun_identifier(g, topic):
+    """An identifier node in this process, never spun, once it sees topic on the graph."""
+    from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
+
+    node = DmdcIdentifierNode(context=g.context)
+    assert g.spin_until(lambda: topic in dict(node.get_topic_names_and_types()), 30)
+    return node
+
+
 def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
     """Messages in the subscription's queue whose callbacks have not run yet are written."""
     from std_msgs.msg import Float64
-
-    from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
 
     g = Graph(ros_env, tmp_path)
     node = None
     try:
         pub = g.node.create_publisher(Float64, '/bench/burst', CAPTURE_QOS)
-        node = DmdcIdentifierNode(context=g.context)  # in this process, never spun
-        assert g.spin_until(lambda: '/bench/burst' in dict(node.get_topic_names_and_types()),
-                            30)
+        node = unspun_identifier(g, '/bench/burst')
         reply = node._on_start_capture(StartCapture.Request(
             bag_path=str(tmp_path / 'burst'), topics=['/bench/burst']),
             StartCapture.Response())
@@ -184,15 +189,11 @@ def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
 
 def test_a_capture_records_from_its_reply_on_in_its_sample_window(ros_env, tmp_path):
     """start_capture replies once every publisher has matched it; the window holds once."""
-    from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
-
     g = Graph(ros_env, tmp_path)
     node = None
     try:
         pub = g.node.create_publisher(BenchMeasurement, '/bench/indexed', CAPTURE_QOS)
-        node = DmdcIdentifierNode(context=g.context)  # in this process, never spun
-        assert g.spin_until(lambda: '/bench/indexed' in dict(node.get_topic_names_and_types()),
-                            30)
+        node = unspun_identifier(g, '/bench/indexed')
         reply = node._on_start_capture(StartCapture.Request(
             bag_path=str(tmp_path / 'indexed'), topics=['/bench/indexed'],
             first_sample_index=100, last_sample_index=2000), StartCapture.Response())
