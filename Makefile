@@ -65,12 +65,15 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(PACKAGE_SOURCES)
 # them skip with a reason elsewhere.
 ROS2_CLI_VENDOR := $(CURDIR)/../shared/vendor/ros2-jazzy-cli
 
-ros2-cli: setup
+# It needs only the venv's dependencies, so `make test` builds it beside the interfaces.
+ros2-cli: $(STAMPS)/deps
 	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
-test: setup ros2-cli
-	$(PY) -m pytest test
+# The two builds (about 40 s each on 2 cores) run side by side; --durations names the slow tests.
+test:
+	$(MAKE) -j2 --output-sync=target setup ros2-cli
+	$(PY) -m pytest --durations=15 test
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
 # DEMO_ARGS=--realtime for the wall-clock plant.

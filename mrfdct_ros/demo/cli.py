@@ -148,6 +148,9 @@ def _run(args, env: dict, domain: int) -> int:
     except KeyboardInterrupt:
         print('demo interrupted', file=sys.stderr)
     finally:
+        # a second Ctrl-C or SIGTERM during the clean-up must not orphan the nodes
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if bench is not None:
             bench.health = None
             bench.close()

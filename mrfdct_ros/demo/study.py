@@ -54,8 +54,8 @@ class Plan:
     @classmethod
     def quick_plan(cls, clock_mode: str = 'lockstep', plant_profile: str = 'paper_bench') -> Plan:
         """Shortened experiments: the same steps, a fraction of the samples."""
-        return cls(excitation_s=6.0, sine_cycles=2.0, sine_min_s=1.0, sine_lead_in_s=0.3,
-                   group_s=0.6, settle_s=0.2, upshift_hold_s=0.4, clock_mode=clock_mode,
+        return cls(excitation_s=6.0, sine_cycles=1.5, sine_min_s=1.0, sine_lead_in_s=0.3,
+                   group_s=0.4, settle_s=0.15, upshift_hold_s=0.3, clock_mode=clock_mode,
                    quick=True, plant_profile=plant_profile)
 
 

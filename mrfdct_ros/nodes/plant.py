@@ -14,7 +14,8 @@ Clock modes:
   a miss. Until the first command arrives it does not advance (it republishes step 0 every
   0.1 s), so a run starts the same however long discovery takes.
 * realtime: no coil_drive command for command_timeout_s (wall) zeroes the coils, as the
-  bench controller does (docs/udp_protocol.md).
+  bench controller does (docs/udp_protocol.md). Only the newest command counts (a history of
+  one), so commands queued behind a stall cannot keep the coils on after their source died.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from mrfdct_ros.nodes.common import (
+    NEWEST_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
     declare_parameters,
@@ -140,7 +142,9 @@ class PlantNode(Node):
             if values['publish_truth'] else None
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM_QOS) \
             if self.lockstep else None
-        self.create_subscription(ClutchCurrents, 'coil_drive', self._on_command, STREAM_QOS)
+        # lockstep must see every step's command; realtime acts on the newest only
+        self.create_subscription(ClutchCurrents, 'coil_drive', self._on_command,
+                                 STREAM_QOS if self.lockstep else NEWEST_QOS)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(Trigger, '~/reload', self._on_reload)
         if self.lockstep:
@@ -193,8 +197,6 @@ class PlantNode(Node):
         else:  # integer nanoseconds: a float of epoch seconds would blur the 1 ms steps
             ns = self._origin_stamp_ns + k * round(self.plant.params.sample_time_s * 1e9)
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-        if self.clock_pub is not None:
-            self.clock_pub.publish(Clock(clock=stamp))
         measurement = BenchMeasurement(
             sample_index=k, clutch1_current_a=float(currents[0]),
             clutch2_current_a=float(currents[1]), output_torque_nm=torque,
@@ -208,6 +210,8 @@ class PlantNode(Node):
             truth_msg.header.stamp = stamp
             truth_msg.header.frame_id = 'bench'
             self.truth_pub.publish(truth_msg)
+        if self.clock_pub is not None:  # after the measurement: the loop waits for that one
+            self.clock_pub.publish(Clock(clock=stamp))
         self._last_publish_wall = time.monotonic()
 
     def _advance(self, command) -> None:

@@ -19,7 +19,7 @@ from mrfdct_ros.demo.report import repeatable_figures  # noqa: E402
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 # Floors of the held-out free-run fit for the quick plan's 6 s excitation runs on the
 # paper_bench plant (the full plan fits better). A quick run measured: paper structures
-# 86.6-90.8 %, best 94.4-97.3 %, local inverse banks 93.3-94.5 %.
+# 87.0-89.9 %, best 94.4-97.1 %, local inverse banks 93.2-94.4 %.
 FIT_FLOOR_PERCENT = {'paper': 80.0, 'best': 92.0, 'local': 90.0}
 BEST_MARGIN_POINTS = 5.0   # docs/plant_calibration.md: the richer structure must show
 

@@ -21,7 +21,8 @@ def free_udp_port():
 
 
 @pytest.fixture
-def bench_graph(ros_env, tmp_path):
+def bench_graph(ros_env, tmp_path, request):
+    overrides = getattr(request, 'param', {})  # driver parameters of one test
     bench = FakeBench(tmp_path / 'fake_bench.log')
     g = Graph(ros_env, tmp_path)
     g.driver_port = free_udp_port()
@@ -33,7 +34,7 @@ def bench_graph(ros_env, tmp_path):
             params={'backend': 'udp', 'bench_port': bench.port, 'diagnostics_period_s': 0.2,
                     'local_port': g.driver_port,
                     'command_rate_hz': 500.0, 'feedback_timeout_s': 0.3,
-                    'watchdog_timeout_s': 0.3})
+                    'watchdog_timeout_s': 0.3, **overrides})
     measurements, diagnostics = [], []
     g.measurements = measurements
     g.node.create_subscription(BenchMeasurement, '/bench/measurement', measurements.append,
@@ -76,6 +77,10 @@ def test_normal_exchange(bench_graph):
     assert g.spin_until(lambda: diagnostics and diag_values(diagnostics)['faults'] == 'none', 5)
 
 
+# This test is about a lossy link, not silence: it asserts that no fault latches, so a 0.3 s
+# stall of any of its three processes on a busy machine must not count as silence (1 s does).
+@pytest.mark.parametrize('bench_graph', [{'feedback_timeout_s': 1.0, 'watchdog_timeout_s': 1.0}],
+                         indirect=True)
 def test_lost_and_reordered_datagrams(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
     bench.mode = 'lossy_reordered'

@@ -1,0 +1,102 @@
+"""Lockstep throughput of the sim graph over DDS: steps per second and CPU per node.
+
+The closed loop of `make demo`: plant (lockstep) -> driver -> torque_controller (feedforward
++ PID with identified inverse models) -> driver -> plant, four process hops per step, with the
+shift scheduler running a long sine scenario and an observer recording /bench/measurement.
+Each step waits for the one before it, so the rate is set by the latency of the chain, and
+the CPU of each node on it, not by the machine's total CPU.
+
+.venv/bin/python bench/bench_lockstep.py [--seconds 10] [--out out/bench/lockstep.json]
+"""
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / 'test'))
+
+SCENARIOS = """
+sine_reading: raised_cosine
+settle_s: 0.5
+scenarios:
+  long_sine: {type: sine, gear: 1, frequency_hz: 1.5, amplitude_nm: 50, bias_nm: 10,
+              duration_s: 600}
+"""
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process, s."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def lockstep_rate(env, work: Path, seconds: float) -> dict:
+    """Steps/s over `seconds` after a 2 s warm-up, and each node's share of one core."""
+    from helpers.graph import Graph
+    from mrfdct_interfaces.msg import BenchMeasurement
+
+    from mrfdct_ros.nodes.common import STREAM_QOS
+
+    g = Graph(env, work)
+    last = [-1]
+
+    def on_measurement(msg):
+        last[0] = max(last[0], msg.sample_index)
+    g.node.create_subscription(BenchMeasurement, '/bench/measurement', on_measurement,
+                               STREAM_QOS)
+    g.start('plant', 'plant', params_files=['plant.yaml'])
+    g.start('driver', 'driver', params_files=['driver.yaml'])
+    g.start('torque_controller', 'torque_controller', params_files=['controller.yaml'], params={
+        'gear1_inverse_model': work / 'gear1_inverse.yaml',
+        'gear2_inverse_model': work / 'gear2_inverse.yaml'})
+    g.start('shift_scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
+            params={'scenario_file': work / 'scenarios.yaml', 'autostart_scenario': 'long_sine'})
+    try:
+        if not g.spin_until(lambda: last[0] > 500, 60):
+            raise RuntimeError(f'the lockstep loop did not start:\n{g.logs()}')
+        g.spin_until(lambda: False, 2.0)
+        names = [p.log_path.stem for p in g.procs]
+        cpu0 = [cpu_seconds(p.pid) for p in g.procs]
+        step0, t0 = last[0], time.monotonic()
+        g.spin_until(lambda: False, seconds)
+        step1, t1 = last[0], time.monotonic()
+        cpu1 = [cpu_seconds(p.pid) for p in g.procs]
+    finally:
+        g.close()
+    steps_per_s = (step1 - step0) / (t1 - t0)
+    used = {n: b - a for n, a, b in zip(names, cpu0, cpu1, strict=True)}
+    return {'steps_per_s': steps_per_s, 'realtime_factor': steps_per_s * 0.001,
+            'cpu_percent': {n: 100 * s / (t1 - t0) for n, s in used.items()},
+            'cpu_us_per_step': {n: 1e6 * s / (step1 - step0) for n, s in used.items()}}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=10.0, help='measured wall time, s')
+    parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'lockstep.json'))
+    args = parser.parse_args(argv)
+    from helpers.models import inverse_models
+
+    work = Path(tempfile.mkdtemp(prefix='bench_lockstep_'))
+    inverse_models(work)
+    (work / 'scenarios.yaml').write_text(SCENARIOS)
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
+    result = lockstep_rate(env, work, args.seconds)
+    print(f"lockstep closed loop over DDS: {result['steps_per_s']:.0f} steps/s "
+          f"({result['realtime_factor']:.2f}x real time at 1 kHz)")
+    for name, percent in result['cpu_percent'].items():
+        print(f"  {name:18s} {percent:5.1f} % of a core, "
+              f"{result['cpu_us_per_step'][name]:6.0f} us CPU per step")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=1))
+    print(f'wrote {args.out}')
+
+
+if __name__ == '__main__':
+    main()
