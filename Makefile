@@ -29,11 +29,12 @@ setup: $(STAMPS)/package
 
 $(STAMPS)/venv:
 	$(PYTHON_BOOTSTRAP) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
 	mkdir -p $(STAMPS) && touch $@
 
+# --no-compile: byte-compiling every installed module took 16 of the 44 s; the modules a run
+# imports are compiled on first import instead.
 $(STAMPS)/deps: $(STAMPS)/venv requirements/ros-jazzy.txt requirements/python.txt requirements/constraints.txt
-	$(PY) -m pip install --quiet -c requirements/constraints.txt \
+	$(PY) -m pip install --quiet --no-compile -c requirements/constraints.txt \
 		-r requirements/ros-jazzy.txt -r requirements/python.txt
 	touch $@
 

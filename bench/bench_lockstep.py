@@ -29,10 +29,19 @@ scenarios:
 """
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process, s."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+def cpu_seconds(pid: int, thread: int | None = None) -> float:
+    """User + system CPU time of a process (or of one of its threads), s."""
+    path = f'/proc/{pid}/stat' if thread is None else f'/proc/{pid}/task/{thread}/stat'
+    fields = Path(path).read_text().rsplit(')', 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def cpu_split(pid: int) -> tuple[float, float]:
+    """CPU seconds of (the whole process, its main thread).
+
+    The main thread runs the executor and every callback; the others are Fast DDS's.
+    """
+    return cpu_seconds(pid), cpu_seconds(pid, pid)
 
 
 def lockstep_rate(env, work: Path, seconds: float) -> dict:
@@ -61,18 +70,20 @@ def lockstep_rate(env, work: Path, seconds: float) -> dict:
             raise RuntimeError(f'the lockstep loop did not start:\n{g.logs()}')
         g.spin_until(lambda: False, 2.0)
         names = [p.log_path.stem for p in g.procs]
-        cpu0 = [cpu_seconds(p.pid) for p in g.procs]
+        cpu0 = [cpu_split(p.pid) for p in g.procs]
         step0, t0 = last[0], time.monotonic()
         g.spin_until(lambda: False, seconds)
         step1, t1 = last[0], time.monotonic()
-        cpu1 = [cpu_seconds(p.pid) for p in g.procs]
+        cpu1 = [cpu_split(p.pid) for p in g.procs]
     finally:
         g.close()
-    steps_per_s = (step1 - step0) / (t1 - t0)
-    used = {n: b - a for n, a, b in zip(names, cpu0, cpu1, strict=True)}
-    return {'steps_per_s': steps_per_s, 'realtime_factor': steps_per_s * 0.001,
-            'cpu_percent': {n: 100 * s / (t1 - t0) for n, s in used.items()},
-            'cpu_us_per_step': {n: 1e6 * s / (step1 - step0) for n, s in used.items()}}
+    steps, wall = step1 - step0, t1 - t0
+    used = {n: (b[0] - a[0], b[1] - a[1]) for n, a, b in zip(names, cpu0, cpu1, strict=True)}
+    return {'steps_per_s': steps / wall, 'realtime_factor': steps / wall * 0.001,
+            'cpu_percent': {n: 100 * total / wall for n, (total, _) in used.items()},
+            'cpu_us_per_step': {n: 1e6 * total / steps for n, (total, _) in used.items()},
+            'main_thread_us_per_step': {n: 1e6 * main / steps
+                                        for n, (_, main) in used.items()}}
 
 
 def main(argv=None):
@@ -91,8 +102,9 @@ def main(argv=None):
     print(f"lockstep closed loop over DDS: {result['steps_per_s']:.0f} steps/s "
           f"({result['realtime_factor']:.2f}x real time at 1 kHz)")
     for name, percent in result['cpu_percent'].items():
-        print(f"  {name:18s} {percent:5.1f} % of a core, "
-              f"{result['cpu_us_per_step'][name]:6.0f} us CPU per step")
+        total, main = result['cpu_us_per_step'][name], result['main_thread_us_per_step'][name]
+        print(f'  {name:18s} {percent:5.1f} % of a core, {total:6.0f} us CPU per step: '
+              f'{main:4.0f} us executor and callbacks, {total - main:4.0f} us DDS threads')
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=1))
     print(f'wrote {args.out}')
