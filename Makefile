@@ -31,10 +31,11 @@ $(STAMPS)/venv:
 	$(PYTHON_BOOTSTRAP) -m venv $(VENV)
 	mkdir -p $(STAMPS) && touch $@
 
-# --no-compile: byte-compiling every installed module took 16 of the 44 s; the modules a run
-# imports are compiled on first import instead.
+# Byte-compiled at install (pip's default): with PYTHONDONTWRITEBYTECODE set, as on this
+# machine, nothing is cached later, and --no-compile made every process compile its imports
+# (the suite took 100 s longer and a stalled first capture lost samples).
 $(STAMPS)/deps: $(STAMPS)/venv requirements/ros-jazzy.txt requirements/python.txt requirements/constraints.txt
-	$(PY) -m pip install --quiet --no-compile -c requirements/constraints.txt \
+	$(PY) -m pip install --quiet -c requirements/constraints.txt \
 		-r requirements/ros-jazzy.txt -r requirements/python.txt
 	touch $@
 
