@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Callable
@@ -15,8 +16,11 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from mrfdct_ros.paths import find_data
+
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'STREAM_QOS', 'declare_parameters',
-           'parameter_values', 'run_node', 'seconds_from_stamp', 'stamp_from_seconds']
+           'parameter_values', 'run_node', 'seconds_from_stamp', 'stamp_from_seconds',
+           'use_fastdds_profiles']
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -132,6 +136,18 @@ def seconds_from_stamp(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def use_fastdds_profiles() -> None:
+    """Point Fast DDS at config/fastdds_profiles.xml, before rclpy.init.
+
+    Unless a profiles file is chosen already: services then wait up to 5 s, not 100 ms, for
+    a new caller's response reader before giving its answer up.
+    """
+    if 'FASTRTPS_DEFAULT_PROFILES_FILE' not in os.environ and \
+            'FASTDDS_DEFAULT_PROFILES_FILE' not in os.environ:
+        profiles = find_data('config/fastdds_profiles.xml')
+        os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profiles)
+
+
 def run_node(factory: Callable[[], Node], args=None) -> None:
     """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom.
 
@@ -140,6 +156,7 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
     thread while the executor may be taking a message, which failed one shutdown in about
     thirty with the events executor (a take error, a double shutdown, or a hang).
     """
+    use_fastdds_profiles()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
