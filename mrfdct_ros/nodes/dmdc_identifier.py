@@ -21,6 +21,7 @@ from pathlib import Path
 
 import yaml
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mrfdct_interfaces.action import Identify
 from mrfdct_interfaces.msg import ModelFit, StateSpaceModel
 from mrfdct_interfaces.srv import StartCapture, StopCapture
@@ -74,6 +75,8 @@ def _parameter_specs() -> dict[str, tuple]:
                                    'loses at most this much (0.05..1), s', True),
         'work_directory': ('', 'folder for resampled data while identifying (8 bytes per '
                                'sample and channel, removed after); empty: system temp'),
+        'diagnostics_period_s': (1.0, 'period of /diagnostics (the running capture and its '
+                                 'messages per topic), 0.05..60 s', True),
     }
 
 
@@ -85,6 +88,9 @@ def _validate(values: dict) -> str | None:
     if not 0.05 <= values['capture_flush_period_s'] <= 1.0:
         return ('capture_flush_period_s: must be within 0.05..1, got '
                 f"{values['capture_flush_period_s']}")
+    if not 0.05 <= values['diagnostics_period_s'] <= 60.0:
+        return ('diagnostics_period_s: must be within 0.05..60, got '
+                f"{values['diagnostics_period_s']}")
     if values['work_directory'] and not Path(values['work_directory']).is_dir():
         return f"work_directory: {values['work_directory']!r} is not a folder"
     return None
@@ -107,6 +113,7 @@ class DmdcIdentifierNode(Node):
         self.typestore = make_typestore()
         self.capture: BagWriter | None = None
         self.capture_subs = []
+        self.capture_counts: dict[str, int] = {}  # topic -> messages written
         self.workers: set[threading.Thread] = set()
         self.stopping = threading.Event()
         self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
@@ -116,6 +123,8 @@ class DmdcIdentifierNode(Node):
         self.create_service(StopCapture, 'stop_capture', self._on_stop_capture)
         # a capture's chunks are closed on time even when its topics fall silent
         self.create_timer(self.values['capture_flush_period_s'] / 2, self._flush_capture)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(self.values['diagnostics_period_s'], self._publish_diagnostics)
         self.get_logger().info(f'identifier ready: {len(self.named_specs)} specs from '
                                f"{spec_file}, models to {self.values['model_directory']}")
 
@@ -285,6 +294,7 @@ class DmdcIdentifierNode(Node):
         except (FileExistsError, OSError) as exc:
             self.capture, response.message = None, str(exc)
             return response
+        self.capture_counts = dict.fromkeys(topics, 0)
         for topic in topics:
             ros_type = known[topic][0]                     # e.g. mrfdct_interfaces/msg/X
             package, _, name = ros_type.split('/')
@@ -343,7 +353,23 @@ class DmdcIdentifierNode(Node):
                 if not window.contains(index) or not recent.add(index):
                     return
             self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
+            self.capture_counts[topic] += 1
         return record
+
+    def _publish_diagnostics(self) -> None:
+        # A publisher matches a new capture subscription some time after start_capture has
+        # answered; the counts show when each topic's messages are arriving.
+        capture = self.capture
+        message = f'capturing to {capture.path}' if capture is not None else 'no capture'
+        values = [KeyValue(key='capture_path', value=str(capture.path) if capture else '')]
+        values += [KeyValue(key=f'messages {topic}', value=str(count))
+                   for topic, count in self.capture_counts.items()]
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, message=message, values=values,
+                                  name=f'mrfdct_ros: {self.get_name()}',
+                                  hardware_id=self.get_fully_qualified_name())
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diagnostics_pub.publish(array)
 
     def _flush_capture(self) -> None:
         capture = self.capture
@@ -356,6 +382,7 @@ class DmdcIdentifierNode(Node):
             self._drain(sub)
             self.destroy_subscription(sub)
         self.capture_subs = []
+        self.capture_counts = {}
         capture, self.capture = self.capture, None
         if capture is not None:
             capture.__exit__(None, None, None)

@@ -9,6 +9,7 @@ from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
 
 rclpy = pytest.importorskip('rclpy')
 from action_msgs.msg import GoalStatus  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from mrfdct_interfaces.action import Identify  # noqa: E402
 from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, StateSpaceModel  # noqa: E402
 from mrfdct_interfaces.srv import StartCapture, StopCapture  # noqa: E402
@@ -39,6 +40,16 @@ def identify(g, client, bags, spec_yaml, output):
     return result.result().result, feedback
 
 
+def missing_samples(bag) -> str:
+    """Which excitation samples a bag lacks, as index ranges (a failure's explanation)."""
+    (_, index), = read_series(bag, {'k': '/bench/measurement:sample_index'},
+                              time_source='log').values()
+    absent = np.setdiff1d(np.arange(len(EXCITATION)), index.astype(int))
+    runs = np.split(absent, np.flatnonzero(np.diff(absent) > 1) + 1) if absent.size else []
+    return (f'{bag}: {len(index)} messages, {absent.size} samples missing: ' +
+            ', '.join(f'{r[0]}..{r[-1]}' for r in runs[:10]))
+
+
 def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_path):
     g = Graph(ros_env, tmp_path)
     try:
@@ -53,18 +64,23 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         pub = g.node.create_publisher(ClutchCurrents, '/bench/current_command', STREAM_QOS)
         g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
         g.start('driver', 'driver', params_files=['driver.yaml'], params=PATIENT_DRIVER)
-        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm'})
+        g.start('identifier', 'dmdc_identifier', params={'model_directory': tmp_path / 'm',
+                                                         'diagnostics_period_s': 0.1})
+        captured = {}
+        g.node.create_subscription(DiagnosticArray, '/diagnostics', lambda a: captured.update(
+            {v.key: v.value for s in a.status if s.name == 'mrfdct_ros: dmdc_identifier'
+             for v in s.values}), 10)
         assert g.spin_until(lambda: pub.get_subscription_count() > 0 and
                             g.node.count_publishers('/bench/measurement') > 0, 30), g.logs()
-        subscribers = g.node.count_subscribers('/bench/measurement')
         capture = g.call(g.node.create_client(StartCapture, '/bench/start_capture'),
                        StartCapture.Request(bag_path=str(tmp_path / 'capture'),
                                             topics=['/bench/measurement']))
         assert capture.success, capture.message
-        # the recorder's subscription is known here (and so, about now, to the driver)
-        assert g.spin_until(lambda: g.node.count_subscribers('/bench/measurement') >
-                            subscribers, 30), g.logs()
-        g.spin_until(lambda: False, 0.5)
+        # The driver matches the recorder some time after start_capture answers (over a
+        # second under load), and the bag starts there. The plant offers its waiting first
+        # step again every 0.5 s, so the recorder's first message says it is matched.
+        assert g.spin_until(lambda: int(captured.get('messages /bench/measurement', 0)) > 0,
+                            30), g.logs()
         # drive the excitation in lockstep: one command per measurement
         def answer(msg):
             k = msg.sample_index
@@ -75,7 +91,8 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         g.spin_until(lambda: False, 1.0)
         stop = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
                     StopCapture.Request())
-        assert stop.success and stop.messages_written >= len(EXCITATION), stop.message
+        assert stop.success, stop.message
+        assert stop.messages_written >= len(EXCITATION), missing_samples(stop.bag_path)
         # identify through the action from the captured bag
         result, feedback = identify(g, ActionClient(g.node, Identify, '/bench/identify'),
                                     [stop.bag_path], 'spec: gear1_forward_best', tmp_path / 'm')
