@@ -14,6 +14,7 @@ CONSOLE_SCRIPTS = [
     'shift_scheduler = mrfdct_ros.nodes.shift_scheduler:main',
     'dmdc_identifier = mrfdct_ros.nodes.dmdc_identifier:main',
     'excitation = mrfdct_ros.nodes.excitation:main',
+    'composed = mrfdct_ros.nodes.composed:main',
     'mrfdct-identify = mrfdct_ros.cli.identify:main',
     'mrfdct-bag-repair = mrfdct_ros.cli.bag_repair:main',
     'mrfdct-demo = mrfdct_ros.demo.cli:main',

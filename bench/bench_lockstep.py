@@ -44,8 +44,11 @@ def cpu_split(pid: int) -> tuple[float, float]:
     return cpu_seconds(pid), cpu_seconds(pid, pid)
 
 
-def lockstep_rate(env, work: Path, seconds: float) -> dict:
-    """Steps/s over `seconds` after a 2 s warm-up, and each node's share of one core."""
+def lockstep_rate(env, work: Path, seconds: float, composed: bool = False) -> dict:
+    """Steps/s over `seconds` after a 2 s warm-up, and each node's share of one core.
+
+    composed: the four nodes in one process and executor (`composed`), not four processes.
+    """
     from helpers.graph import Graph
     from mrfdct_interfaces.msg import BenchMeasurement
 
@@ -58,13 +61,18 @@ def lockstep_rate(env, work: Path, seconds: float) -> dict:
         last[0] = max(last[0], msg.sample_index)
     g.node.create_subscription(BenchMeasurement, '/bench/measurement', on_measurement,
                                STREAM_QOS)
-    g.start('plant', 'plant', params_files=['plant.yaml'])
-    g.start('driver', 'driver', params_files=['driver.yaml'])
-    g.start('torque_controller', 'torque_controller', params_files=['controller.yaml'], params={
-        'gear1_inverse_model': work / 'gear1_inverse.yaml',
-        'gear2_inverse_model': work / 'gear2_inverse.yaml'})
-    g.start('shift_scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
-            params={'scenario_file': work / 'scenarios.yaml', 'autostart_scenario': 'long_sine'})
+    nodes = {
+        'plant': (['plant.yaml'], {}), 'driver': (['driver.yaml'], {}),
+        'torque_controller': (['controller.yaml'], {
+            'gear1_inverse_model': work / 'gear1_inverse.yaml',
+            'gear2_inverse_model': work / 'gear2_inverse.yaml'}),
+        'shift_scheduler': (['scheduler.yaml'], {'scenario_file': work / 'scenarios.yaml',
+                                                 'autostart_scenario': 'long_sine'})}
+    if composed:
+        g.start_composed('composed', nodes)
+    else:
+        for name, (files, params) in nodes.items():
+            g.start(name, name, params_files=files, params=params)
     try:
         if not g.spin_until(lambda: last[0] > 500, 60):
             raise RuntimeError(f'the lockstep loop did not start:\n{g.logs()}')
@@ -89,6 +97,8 @@ def lockstep_rate(env, work: Path, seconds: float) -> dict:
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=10.0, help='measured wall time, s')
+    parser.add_argument('--composed', action='store_true',
+                        help='the four nodes in one process (ros2 run mrfdct_ros composed)')
     parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'lockstep.json'))
     args = parser.parse_args(argv)
     from helpers.models import inverse_models
@@ -98,8 +108,9 @@ def main(argv=None):
     (work / 'scenarios.yaml').write_text(SCENARIOS)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
-    result = lockstep_rate(env, work, args.seconds)
-    print(f"lockstep closed loop over DDS: {result['steps_per_s']:.0f} steps/s "
+    result = lockstep_rate(env, work, args.seconds, args.composed)
+    print(f"lockstep closed loop over DDS{' (composed, one process)' if args.composed else ''}: "
+          f"{result['steps_per_s']:.0f} steps/s "
           f"({result['realtime_factor']:.2f}x real time at 1 kHz)")
     for name, percent in result['cpu_percent'].items():
         total, main = result['cpu_us_per_step'][name], result['main_thread_us_per_step'][name]

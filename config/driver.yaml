@@ -30,4 +30,5 @@
     local_address: 127.0.0.1
     local_port: 0
     command_rate_hz: 1000.0
-    max_datagrams_per_tick: 32    # most datagrams read per command tick (a flood cannot starve commands)
+    max_datagrams_per_tick: 32    # most datagrams read per period (a flood cannot starve commands)
+    keepalive_period_s: 0.005     # commands go out as they arrive; after this long without one, the output is resent

@@ -29,6 +29,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--realtime', action='store_true',
                         help='plant on the wall clock instead of lockstep (figures then vary '
                              'with the machine load)')
+    parser.add_argument('--composed', action='store_true',
+                        help='plant, driver, shift scheduler and torque controller in one '
+                             'process and executor (`composed`) instead of four: the same '
+                             'figures, a faster loop')
     parser.add_argument('--plant', choices=sorted(PROFILES), default=DEFAULT_PROFILE,
                         help='plant profile (default: %(default)s, calibrated against the '
                              'paper; hysteretic: the stress case), docs/plant_calibration.md')
@@ -38,6 +42,10 @@ def _parser() -> argparse.ArgumentParser:
                         help='only record the sample bags (experiments and the upshift '
                              'series, no tracking, no report) and copy them into DIR')
     return parser
+
+
+# the nodes of the 1 kHz loop, which --composed runs in one process
+_LOOP_NODES = ('plant', 'driver', 'shift_scheduler', 'torque_controller')
 
 
 def _interrupt(signum, frame):
@@ -103,12 +111,21 @@ def _run(args, env: dict, domain: int) -> int:
     bench = None
     code = 1
     try:
+        commands = {}
+        loop = {}
         for entry in study.node_setup():
-            command = processes.node_command(
-                entry.executable, f'/{NAMESPACE}',
-                [find_data(f'config/{name}') for name in entry.config_files], entry.params)
-            proc = processes.start(command, env, study.out / 'logs' / f'{entry.executable}.log')
-            proc.name = entry.executable
+            files = [find_data(f'config/{name}') for name in entry.config_files]
+            if args.composed and entry.executable in _LOOP_NODES:
+                loop[entry.executable] = (files, entry.params)
+                continue
+            commands[entry.executable] = processes.node_command(
+                entry.executable, f'/{NAMESPACE}', files, entry.params)
+        if loop:
+            commands['composed'] = processes.composed_command(loop, study.out / 'logs',
+                                                              f'/{NAMESPACE}')
+        for name, command in commands.items():
+            proc = processes.start(command, env, study.out / 'logs' / f'{name}.log')
+            proc.name = name
             procs.append(proc)
         study.say('started ' + ', '.join(p.name for p in procs) + ' (logs in '
                   f"{study.out / 'logs'})")

@@ -8,7 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ['log_text', 'node_command', 'start', 'stop', 'venv_executable']
+__all__ = ['composed_command', 'log_text', 'node_command', 'start', 'stop', 'venv_executable']
 
 
 def venv_executable(package, name):
@@ -57,3 +57,23 @@ def node_command(executable: str, namespace: str = '/bench', params_files=(),
     for name, value in (params or {}).items():
         command += ['-p', f'{name}:={value}']
     return command
+
+
+def composed_command(nodes: dict[str, tuple], params_dir: Path,
+                     namespace: str = '/bench') -> list[str]:
+    """Command line of lib/mrfdct_ros/composed hosting {node: (params files, overrides)}.
+
+    Each node's overrides go to a YAML file of its own in params_dir, so that no node sees
+    another's parameters.
+    """
+    import yaml
+
+    command = [str(venv_executable('mrfdct_ros', 'composed')), '--nodes', ','.join(nodes)]
+    for node, (files, params) in nodes.items():
+        command += [a for path in files for a in ('--params', f'{node}={path}')]
+        if params:
+            path = Path(params_dir) / f'{node}_overrides.yaml'
+            path.write_text(yaml.safe_dump({'/**': {'ros__parameters': {
+                k: str(v) if isinstance(v, Path) else v for k, v in params.items()}}}))
+            command += ['--params', f'{node}={path}']
+    return command + ['--ros-args', '-r', f'__ns:={namespace}']

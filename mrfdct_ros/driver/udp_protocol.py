@@ -3,7 +3,7 @@
 Little-endian datagrams, each ending in a CRC-32 (zlib) of all bytes before it.
 
 command (driver -> bench controller), 32 bytes:
-    magic b'MRFC' | version u8 | flags u8 | reserved u16 | sequence u32 | stamp_ns u64 |
+    magic b'MRFC' | version u8 | flags u8 | answers u16 | sequence u32 | stamp_ns u64 |
     clutch1_current_a f32 | clutch2_current_a f32 | crc32 u32
 feedback (bench controller -> driver), 48 bytes:
     magic b'MRFF' | version u8 | reserved u8 | reserved u16 | sequence u32 | stamp_ns u64 |
@@ -17,12 +17,14 @@ import struct
 import zlib
 from dataclasses import dataclass
 
-__all__ = ['COMMAND_SIZE', 'FEEDBACK_SIZE', 'VERSION', 'Command', 'Feedback', 'ProtocolError',
+__all__ = ['COMMAND_SIZE', 'FEEDBACK_SIZE', 'FLAG_ANSWERS', 'FLAG_SAFE_STATE', 'VERSION',
+           'Command', 'Feedback', 'ProtocolError',
            'SequenceFilter', 'decode_command', 'decode_feedback', 'encode_command',
            'encode_feedback']
 
 VERSION = 1
 FLAG_SAFE_STATE = 1  # command flags: the driver is holding the safe state
+FLAG_ANSWERS = 2  # command flags: `answers` holds the low 16 bits of the feedback answered
 _COMMAND = struct.Struct('<4sBBHIQff')
 _FEEDBACK = struct.Struct('<4sBBHIQfffffI')
 _CRC = struct.Struct('<I')
@@ -43,6 +45,9 @@ class Command:
     clutch1_current_a: float
     clutch2_current_a: float
     flags: int = 0
+    # with FLAG_ANSWERS: the low 16 bits of the sequence of the feedback whose measurement
+    # the controller answered (the bench can time its loop); else 0
+    answers: int = 0
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,8 @@ def _open(data: bytes, size: int, magic: bytes, what: str) -> bytes:
 
 def encode_command(command: Command) -> bytes:
     """Bytes of a command datagram."""
-    return _seal(_COMMAND.pack(b'MRFC', VERSION, command.flags, 0, command.sequence & 0xFFFFFFFF,
+    return _seal(_COMMAND.pack(b'MRFC', VERSION, command.flags, command.answers & 0xFFFF,
+                               command.sequence & 0xFFFFFFFF,
                                command.stamp_ns, command.clutch1_current_a,
                                command.clutch2_current_a))
 
@@ -87,7 +93,7 @@ def decode_command(data: bytes) -> Command:
     """Parse a command datagram (the bench side, and tests)."""
     fields = _COMMAND.unpack(_open(data, COMMAND_SIZE, b'MRFC', 'command'))
     return Command(sequence=fields[4], stamp_ns=fields[5], clutch1_current_a=fields[6],
-                   clutch2_current_a=fields[7], flags=fields[2])
+                   clutch2_current_a=fields[7], flags=fields[2], answers=fields[3])
 
 
 def encode_feedback(feedback: Feedback) -> bytes:

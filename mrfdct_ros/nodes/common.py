@@ -18,9 +18,9 @@ from rclpy.signals import SignalHandlerOptions
 
 from mrfdct_ros.paths import find_data
 
-__all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'STREAM_QOS', 'declare_parameters',
-           'parameter_values', 'run_node', 'seconds_from_stamp', 'stamp_from_seconds',
-           'use_fastdds_profiles']
+__all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
+           'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node', 'run_nodes',
+           'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -51,6 +51,64 @@ _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEG
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
 
+# Every node's optional real-time set-up of its loop threads (applied by run_nodes).
+SCHEDULING_SPECS = {
+    'realtime_priority': (0, 'SCHED_FIFO priority 1..98 of the loop threads (the executor; '
+                          "the driver's udp receive thread); 0: the normal scheduler. Needs "
+                          'CAP_SYS_NICE or an rtprio limit (ulimit -r); without it the node '
+                          'warns and runs normally', True),
+    'cpu_affinity': ('', 'CPUs of the loop threads, a string: "1" or "0,1" (on the command '
+                     'line quoted, -p cpu_affinity:="\'1\'"); empty: any', True),
+}
+
+
+def _cpu_list(text: str) -> set[int]:
+    return {int(part) for part in text.replace(' ', '').split(',') if part}
+
+
+def _scheduling_error(values: dict) -> str | None:
+    priority = values['realtime_priority']
+    if not 0 <= priority <= 98:
+        return f'realtime_priority: must be 0..98, got {priority}'
+    try:
+        cpus = _cpu_list(values['cpu_affinity'])
+    except ValueError:
+        return f"cpu_affinity: {values['cpu_affinity']!r} is not a comma-separated CPU list"
+    if cpus and not cpus <= os.sched_getaffinity(0):
+        return (f'cpu_affinity: CPUs {sorted(cpus - os.sched_getaffinity(0))} are not '
+                f'available (this process may use {sorted(os.sched_getaffinity(0))})')
+    return None
+
+
+def apply_scheduling(node: Node) -> None:
+    """Give the calling thread the node's realtime_priority and cpu_affinity.
+
+    Where the OS refuses (no CAP_SYS_NICE, no rtprio limit), warn and carry on: nothing
+    here needs root.
+    """
+    priority = node.get_parameter('realtime_priority').value
+    cpus = _cpu_list(node.get_parameter('cpu_affinity').value)
+    current = threading.current_thread()
+    thread = 'executor thread' if current is threading.main_thread() else f'{current.name} thread'
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError as exc:
+            node.get_logger().warn(f'realtime_priority {priority} ({thread}): not '
+                                   f'permitted ({exc.strerror}); the normal scheduler is used '
+                                   '(needs CAP_SYS_NICE or `ulimit -r`)')
+        else:
+            node.get_logger().info(f'{thread}: SCHED_FIFO priority {priority}')
+    if cpus:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except OSError as exc:
+            node.get_logger().warn(f'cpu_affinity {sorted(cpus)} ({thread}): '
+                                   f'refused ({exc.strerror}); any CPU is used')
+        else:
+            node.get_logger().info(f'{thread}: CPUs {sorted(cpus)}')
+
+
 def declare_parameters(node: Node, specs: dict[str, tuple],
                        validate: Callable[[dict], str | None]) -> None:
     """Declare parameters {name: (default, description[, read_only])} and a validating callback.
@@ -59,7 +117,12 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
     error text (rejecting the change) or None. A set of a wrong type or of an unknown name is
     refused with the parameter's name; for the latter the node must be created with
     allow_undeclared_parameters=True (else rclpy refuses it first, without naming it).
+    The scheduling parameters (SCHEDULING_SPECS) are declared and checked with them.
     """
+    specs = {**specs, **SCHEDULING_SPECS}
+
+    def check(values: dict) -> str | None:
+        return validate(values) or _scheduling_error(values)
     types = {}
     for name, spec in specs.items():
         default, description = spec[0], spec[1]
@@ -83,7 +146,7 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
                 return SetParametersResult(successful=False, reason=error)
             if parameter.name in specs:
                 proposed[parameter.name] = parameter.value
-        error = validate(proposed)
+        error = check(proposed)
         return SetParametersResult(successful=error is None, reason=error or '')
 
     node.add_on_set_parameters_callback(on_set)
@@ -91,7 +154,7 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
         error = _type_error(node, node.get_parameter(name), types)
         if error:
             raise ValueError(f'{node.get_name()}: invalid parameters: {error}')
-    initial_error = validate({name: node.get_parameter(name).value for name in specs})
+    initial_error = check({name: node.get_parameter(name).value for name in specs})
     if initial_error:
         raise ValueError(f'{node.get_name()}: invalid parameters: {initial_error}')
 
@@ -149,10 +212,15 @@ def use_fastdds_profiles() -> None:
 
 
 def run_node(factory: Callable[[], Node], args=None) -> None:
-    """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom.
+    """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom (one node)."""
+    run_nodes([factory], args)
+
+
+def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
+    """run_node for several nodes in one process and one executor (composition).
 
     SIGINT and SIGTERM only ask the spin loop to stop; the loop's thread then destroys the
-    node and shuts rclpy down. rclpy's own handler shuts the context down from its signal
+    nodes and shuts rclpy down. rclpy's own handler shuts the context down from its signal
     thread while the executor may be taking a message, which failed one shutdown in about
     thirty with the events executor (a take error, a double shutdown, or a hang).
     """
@@ -161,10 +229,11 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
-    node = None
+    nodes = []
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
             print(f'error: {exc}', flush=True)
             raise SystemExit(2) from None
@@ -172,12 +241,15 @@ def run_node(factory: Callable[[], Node], args=None) -> None:
         # the default executor. Its spin() busy-waits in this rclpy (7.1.6); spin_once does
         # not, and returning every 0.1 s lets the signal handler run.
         executor = EventsExecutor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+            if node.has_parameter('realtime_priority'):
+                apply_scheduling(node)
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

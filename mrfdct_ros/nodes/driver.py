@@ -5,14 +5,17 @@ latched until ~/reset), gear_state (GearState: shift_active allows both clutches
 measurement (calibrated BenchMeasurement with status bits) and /diagnostics. Backends:
 * sim: raw_measurement from the plant in, coil_drive to the plant out, one command per step
   (in lockstep, the safe state is driven by answering each measurement itself).
-* udp: the bench controller protocol of docs/udp_protocol.md at command_rate_hz.
+* udp: the bench controller protocol of docs/udp_protocol.md: feedback is read and published
+  as it arrives (a receive thread), a command datagram goes out as the controller's command
+  arrives, and a timer resends the current output when none went out for keepalive_period_s.
 All limits, the watchdog, the tie-up interlock and plausibility live in driver/safety.py.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import socket
+import threading
 import time
 from dataclasses import fields
 
@@ -26,10 +29,12 @@ from std_srvs.srv import Trigger
 
 from mrfdct_ros.driver import SafetyConfig, SafetySupervisor
 from mrfdct_ros.driver import udp_protocol as proto
+from mrfdct_ros.driver.udp_link import UdpLink
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
+    apply_scheduling,
     declare_parameters,
     parameter_values,
     run_node,
@@ -57,9 +62,14 @@ _UDP = {
     'bench_port': (5600, 'bench controller UDP port (udp backend)', True),
     'local_address': ('127.0.0.1', 'local address to bind (udp backend)', True),
     'local_port': (0, 'local UDP port, 0 = any (udp backend)', True),
-    'command_rate_hz': (1000.0, 'command datagram rate (udp backend), Hz', True),
-    'max_datagrams_per_tick': (32, 'udp: most datagrams read per command tick; the rest wait '
-                               '(a flood cannot starve the commands)', True),
+    'command_rate_hz': (1000.0, 'udp: the bench loop rate; at most max_datagrams_per_tick '
+                        'datagrams are read per period, Hz', True),
+    'keepalive_period_s': (0.005, 'udp: commands go out as they arrive; when none has for '
+                           'this long, the current output (the last command through the '
+                           'limits, or the ramp to zero) is sent again; 0.0005..0.05 (within '
+                           "the bench controller's own watchdog), s", True),
+    'max_datagrams_per_tick': (32, 'udp: most datagrams read per command period; the rest '
+                               'wait (a flood cannot starve the commands)', True),
 }
 
 
@@ -84,6 +94,15 @@ def _parameter_specs() -> dict[str, tuple]:
     specs.update(_CALIBRATION)
     specs.update(_UDP)
     return specs
+
+
+def _locked(method):
+    """Run a method under the node's lock: the udp receive thread shares the supervisor."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.lock:
+            return method(self, *args, **kwargs)
+    return wrapper
 
 
 def _safety_config(values: dict) -> SafetyConfig:
@@ -117,6 +136,9 @@ def _validate(values: dict) -> str | None:
             return f'{key}: must be positive and finite, got {values[key]}'
     if not values['command_rate_hz'] > 0:
         return 'command_rate_hz: must be positive'
+    if not 0.0005 <= values['keepalive_period_s'] <= 0.05:
+        return ('keepalive_period_s: must be within 0.0005..0.05, got '
+                f"{values['keepalive_period_s']}")
     if not 1 <= values['max_datagrams_per_tick'] <= 10000:
         return f"max_datagrams_per_tick: must be 1..10000, got {values['max_datagrams_per_tick']}"
     if not 0 <= values['bench_port'] < 65536 or not 0 <= values['local_port'] < 65536:
@@ -127,9 +149,11 @@ def _validate(values: dict) -> str | None:
 class DriverNode(Node):
     """Current driver with its safety supervisor."""
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, build the supervisor and the backend."""
-        super().__init__('driver', allow_undeclared_parameters=True)
+        super().__init__('driver', allow_undeclared_parameters=True, **node_options)
+        self.lock = threading.Lock()
+        self.link: UdpLink | None = None
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)
@@ -194,8 +218,9 @@ class DriverNode(Node):
     def _validate_and_apply(self, values: dict) -> str | None:
         error = _validate(values)
         if error is None and hasattr(self, 'supervisor'):
-            self.supervisor.config = _safety_config(values)
-            self.calibration = {k: float(values[k]) for k in _CALIBRATION}
+            with self.lock:
+                self.supervisor.config = _safety_config(values)
+                self.calibration = {k: float(values[k]) for k in _CALIBRATION}
         return error
 
     # --- inputs --------------------------------------------------------------------------
@@ -211,6 +236,7 @@ class DriverNode(Node):
             self._source_log_wall = time.monotonic()
             self.get_logger().error(text)
 
+    @_locked
     def _on_command(self, msg: ClutchCurrents) -> None:
         # One closed loop drives the coils: a command answers a recent measurement. Anything
         # else (a second publisher, `ros2 topic pub`) is refused and reported.
@@ -236,17 +262,22 @@ class DriverNode(Node):
             if msg.sample_index == self.last_index:  # the answer to the waiting step
                 self.pending_since = None
             self._drive(now, msg.sample_index)
+        elif self.backend == 'udp':
+            self._send_command(now, answers=k)
 
+    @_locked
     def _on_estop(self, msg: Bool) -> None:
         was_latched = 'emergency_stop' in self.supervisor.latched
         self.supervisor.set_emergency_stop(msg.data)
         if msg.data and not was_latched:
             self.get_logger().error('emergency stop asserted: currents to zero, latched')
 
+    @_locked
     def _on_gear_state(self, msg: GearState) -> None:
         self.supervisor.set_shift_active(msg.shift_active, self._now_s(),
                                          msg.shift_time_left_s)
 
+    @_locked
     def _on_gear_state_matched(self, event) -> None:
         if event.current_count == 0 and self.supervisor.shift_active:
             self.supervisor.end_shift()
@@ -276,8 +307,9 @@ class DriverNode(Node):
                 c['current_gain'] * i2 + c['current_offset_a'],
                 c['torque_gain'] * torque + c['torque_offset_nm'])
 
-    def _publish_measurement(self, stamp, index, i1, i2, torque, speed_in, speed_out,
-                             repeat: bool = False) -> None:
+    def _measurement(self, stamp, index, i1, i2, torque, speed_in, speed_out,
+                     repeat: bool = False) -> BenchMeasurement:
+        """The calibrated measurement message, after the supervisor has seen the sample."""
         if not repeat:
             self.counts['measurements'] += 1
         i1, i2, torque = self._calibrated(i1, i2, torque)
@@ -292,29 +324,30 @@ class DriverNode(Node):
                                output_speed_rad_s=speed_out, status=self.supervisor.status())
         msg.header.stamp = stamp
         msg.header.frame_id = 'bench'
-        self.measurement_pub.publish(msg)
+        return msg
 
     # --- sim backend ---------------------------------------------------------------------
 
+    @_locked
     def _on_raw(self, msg: BenchMeasurement) -> None:
         if msg.sample_index == self.last_index:
             # The lockstep plant offering a step again (nobody answered it yet): pass it on
             # so that a controller that joined late sees it too.
             self.counts['duplicates'] += 1
             self.last_sample_wall = time.monotonic()
-            self._publish_measurement(msg.header.stamp, msg.sample_index,
-                                      msg.clutch1_current_a, msg.clutch2_current_a,
-                                      msg.output_torque_nm, msg.input_speed_rad_s,
-                                      msg.output_speed_rad_s, repeat=True)
+            self.measurement_pub.publish(self._measurement(
+                msg.header.stamp, msg.sample_index, msg.clutch1_current_a,
+                msg.clutch2_current_a, msg.output_torque_nm, msg.input_speed_rad_s,
+                msg.output_speed_rad_s, repeat=True))
             if self.supervisor.safe_state and self.supervisor.armed:
                 self._drive(self._now_s(), msg.sample_index)
             return
         self.last_index = msg.sample_index
         self.last_sample_s = seconds_from_stamp(msg.header.stamp)
         self.last_sample_wall = time.monotonic()
-        self._publish_measurement(msg.header.stamp, msg.sample_index, msg.clutch1_current_a,
-                                  msg.clutch2_current_a, msg.output_torque_nm,
-                                  msg.input_speed_rad_s, msg.output_speed_rad_s)
+        self.measurement_pub.publish(self._measurement(
+            msg.header.stamp, msg.sample_index, msg.clutch1_current_a, msg.clutch2_current_a,
+            msg.output_torque_nm, msg.input_speed_rad_s, msg.output_speed_rad_s))
         now = self.last_sample_s
         cfg = self.supervisor.config
         stale = self.supervisor.armed and now - self.supervisor.last_command_s > \
@@ -324,6 +357,7 @@ class DriverNode(Node):
         elif self.supervisor.armed:
             self.pending_since = time.monotonic()
 
+    @_locked
     def _on_silence_check(self) -> None:
         # The sample clock stops with the plant, so a dead plant is seen on wall time only
         # (a live lockstep plant offers a waiting step again every 0.5 s). Checked while
@@ -355,69 +389,90 @@ class DriverNode(Node):
 
     def _open_udp(self, values: dict) -> None:
         self.bench = (values['bench_address'], int(values['bench_port']))
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((values['local_address'], int(values['local_port'])))
-        self.sock.setblocking(False)
         self.sequence = 0
         self.feedback_filter = proto.SequenceFilter()
-        self.max_datagrams = int(values['max_datagrams_per_tick'])
         self.bench_status = 0  # status field of the latest accepted feedback
         self.hardware_id = f'udp:{self.bench[0]}:{self.bench[1]}'
-        self.create_timer(1.0 / float(values['command_rate_hz']), self._on_udp_tick)
+        self.keepalive_period_s = float(values['keepalive_period_s'])
+        self.link = UdpLink((values['local_address'], int(values['local_port'])), self.bench,
+                            1.0 / float(values['command_rate_hz']),
+                            int(values['max_datagrams_per_tick']),
+                            self._on_datagram, self._on_udp_error,
+                            on_thread_start=lambda: apply_scheduling(self))
+        self.create_timer(self.keepalive_period_s / 2, self._on_udp_tick)
+        self.link.start()
 
+    def destroy_node(self):
+        """Stop the udp receive thread before the publishers go."""
+        if self.link is not None:
+            self.link.close()
+        return super().destroy_node()
+
+    def _on_udp_error(self, exc: OSError) -> None:
+        self.counts['udp_bad'] += 1
+        self.get_logger().debug(f'udp: {exc}')
+
+    def _on_datagram(self, data: bytes) -> None:
+        # The receive thread: publish the sample at once, the controller answers it. The
+        # publish (the longest part) runs outside the lock, so a command is not held up.
+        with self.lock:
+            msg = self._feedback_measurement(data)
+        if msg is not None:
+            self.measurement_pub.publish(msg)
+
+    def _feedback_measurement(self, data: bytes) -> BenchMeasurement | None:
+        try:
+            feedback = proto.decode_feedback(data)
+        except proto.ProtocolError as exc:
+            self.counts['udp_bad'] += 1
+            self.get_logger().debug(f'dropped datagram: {exc}')
+            return None
+        resyncs = self.feedback_filter.resyncs
+        if not self.feedback_filter.accept(feedback.sequence):
+            return None
+        if self.feedback_filter.resyncs != resyncs:
+            self.get_logger().warn(
+                f'udp: resynchronised to feedback sequence {feedback.sequence} after '
+                f'{proto.SequenceFilter.RESYNC_RUN} consecutive datagrams older than the '
+                'last accepted one')
+        if feedback.status != self.bench_status:
+            self.get_logger().warn(f'bench controller status 0x{feedback.status:08x}'
+                                   if feedback.status else 'bench controller status ok')
+            self.bench_status = feedback.status
+        return self._measurement(self.get_clock().now().to_msg(), feedback.sequence,
+                                 feedback.clutch1_current_a, feedback.clutch2_current_a,
+                                 feedback.output_torque_nm, feedback.input_speed_rad_s,
+                                 feedback.output_speed_rad_s)
+
+    @_locked
     def _on_udp_tick(self) -> None:
+        # The watchdog, the feedback-silence check and the keep-alive: commands normally go
+        # out as they arrive (_on_command); keepalive_period_s without one sends the current
+        # output again (the last command through the limits, or the ramp to zero).
         now = time.monotonic()
-        for _ in range(self.max_datagrams):
-            try:
-                data = self.sock.recv(256)
-            except BlockingIOError:
-                break
-            except OSError as exc:  # e.g. ICMP port unreachable reported on the socket
-                self.counts['udp_bad'] += 1
-                self.get_logger().debug(f'udp receive: {exc}')
-                break
-            try:
-                feedback = proto.decode_feedback(data)
-            except proto.ProtocolError as exc:
-                self.counts['udp_bad'] += 1
-                self.get_logger().debug(f'dropped datagram: {exc}')
-                continue
-            resyncs = self.feedback_filter.resyncs
-            if not self.feedback_filter.accept(feedback.sequence):
-                continue
-            if self.feedback_filter.resyncs != resyncs:
-                self.get_logger().warn(
-                    f'udp: resynchronised to feedback sequence {feedback.sequence} after '
-                    f'{proto.SequenceFilter.RESYNC_RUN} consecutive datagrams older than the '
-                    'last accepted one')
-            if feedback.status != self.bench_status:
-                self.get_logger().warn(f'bench controller status 0x{feedback.status:08x}'
-                                       if feedback.status else 'bench controller status ok')
-                self.bench_status = feedback.status
-            self._publish_measurement(self.get_clock().now().to_msg(), feedback.sequence,
-                                      feedback.clutch1_current_a, feedback.clutch2_current_a,
-                                      feedback.output_torque_nm, feedback.input_speed_rad_s,
-                                      feedback.output_speed_rad_s)
         # Before the bench's first answer the driver is waiting for it, which is no fault:
         # the silence clock starts with the first valid feedback.
         before = set(self.supervisor.latched)
         self.supervisor.check_feedback(now)
         for kind in set(self.supervisor.latched) - before:
             self.get_logger().error(f'fault latched: {self.supervisor.latched[kind]}')
+        if now - self.link.sent_at >= self.keepalive_period_s:
+            self._send_command(now, answers=None)
+
+    def _send_command(self, now: float, answers: int | None) -> None:
         out = self._output(now)
         self.sequence += 1
-        datagram = proto.encode_command(proto.Command(
+        flags = proto.FLAG_SAFE_STATE if self.supervisor.safe_state else 0
+        if answers is not None:
+            flags |= proto.FLAG_ANSWERS
+        self.link.send(proto.encode_command(proto.Command(
             sequence=self.sequence, stamp_ns=time.monotonic_ns(),
-            clutch1_current_a=float(out[0]), clutch2_current_a=float(out[1]),
-            flags=proto.FLAG_SAFE_STATE if self.supervisor.safe_state else 0))
-        try:
-            self.sock.sendto(datagram, self.bench)
-        except OSError as exc:
-            self.counts['udp_bad'] += 1
-            self.get_logger().debug(f'udp send: {exc}')
+            clutch1_current_a=float(out[0]), clutch2_current_a=float(out[1]), flags=flags,
+            answers=(answers or 0) & 0xFFFF)))
 
     # --- services, diagnostics -----------------------------------------------------------
 
+    @_locked
     def _on_reset(self, request, response):
         response.success, response.message = self.supervisor.reset()
         if self.backend == 'udp':
@@ -425,6 +480,7 @@ class DriverNode(Node):
         self.get_logger().info(f'reset: {response.message}')
         return response
 
+    @_locked
     def _publish_diagnostics(self) -> None:
         now = time.monotonic()
         mark_t, mark_c, mark_m = self._rate_mark

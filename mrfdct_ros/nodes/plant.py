@@ -120,9 +120,9 @@ def _validate(values: dict) -> str | None:
 class PlantNode(Node):
     """The simulated MRFDCT bench."""
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, build the plant, wire topics and services."""
-        super().__init__('plant', allow_undeclared_parameters=True)
+        super().__init__('plant', allow_undeclared_parameters=True, **node_options)
         # The profile comes first: it gives every physics.* parameter its default.
         profile = self.declare_parameter('profile', DEFAULT_PROFILE, ParameterDescriptor(
             name='profile', type=ParameterType.PARAMETER_STRING, dynamic_typing=True,

@@ -76,9 +76,9 @@ class ShiftSchedulerNode(Node):
     measurement callback completes.
     """
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, load scenarios, wire topics, services and the action."""
-        super().__init__('shift_scheduler', allow_undeclared_parameters=True)
+        super().__init__('shift_scheduler', allow_undeclared_parameters=True, **node_options)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         values = parameter_values(self, self._specs)

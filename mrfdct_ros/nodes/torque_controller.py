@@ -113,9 +113,9 @@ def _validate(values: dict) -> str | None:
 class TorqueControllerNode(Node):
     """Feedforward-PID torque controller."""
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, load model files, wire topics."""
-        super().__init__('torque_controller', allow_undeclared_parameters=True)
+        super().__init__('torque_controller', allow_undeclared_parameters=True, **node_options)
         self._specs = _parameter_specs()
         self.core = None
         declare_parameters(self, self._specs, self._validate_and_apply)

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,14 +30,15 @@ def demo_pair(ros_env, tmp_path_factory):
     """Two quick runs, one after the other: (out, stdout, results) of each.
 
     One after the other: run together under two CPU burners (14 busy processes on 2 cores)
-    the recorders lost samples and the identification failed.
+    the recorders lost samples and the identification failed. The second runs the loop's
+    four nodes in one process (--composed), which must not change a figure.
     """
     runs = []
-    for k in (1, 2):
+    for k, extra in ((1, []), (2, ['--composed'])):
         out = tmp_path_factory.mktemp(f'demo{k}')
         run = subprocess.run([str(venv_executable('mrfdct_ros', 'mrfdct-demo')), '--quick',
-                              '--out', str(out)], env=ros_env, capture_output=True, text=True,
-                             timeout=900)
+                              '--out', str(out), *extra], env=ros_env, capture_output=True,
+                             text=True, timeout=900)
         assert run.returncode == 0, f'{run.stdout[-3000:]}\n{run.stderr[-3000:]}'
         runs.append((out, run.stdout, json.loads((out / 'results.json').read_text())))
     return runs
@@ -48,7 +50,12 @@ def demo(demo_pair):
 
 
 def test_two_quick_runs_repeat_every_figure_to_the_bit(demo_pair):
-    """Issue #11 item 5: the bench is held between runs, so each starts on a sample index."""
+    """Issue #11 item 5: the bench is held between runs, so each starts on a sample index.
+
+    The second run is composed (#14): one process for the loop gives the same figures.
+    """
+    assert re.search(r'started [^\n]*\bcomposed\b', demo_pair[1][1])
+    assert not re.search(r'started [^\n]*\bcomposed\b', demo_pair[0][1])
     first, second = (repeatable_figures(results) for _, _, results in demo_pair)
     assert len(first) > 250  # fits, model digests, every RMSE, every shift figure
     assert sum(k.endswith('coefficients_sha256') for k in first) == 10

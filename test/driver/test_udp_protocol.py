@@ -11,6 +11,13 @@ def test_round_trip_and_sizes():
     data = proto.encode_command(command)
     assert len(data) == proto.COMMAND_SIZE == 32
     assert proto.decode_command(data) == command
+    # the answered feedback's sequence, low 16 bits at offset 6 (docs/udp_protocol.md)
+    answering = proto.Command(sequence=8, stamp_ns=124, clutch1_current_a=1.5,
+                              clutch2_current_a=0.25, flags=proto.FLAG_ANSWERS,
+                              answers=0x1_BEEF & 0xFFFF)
+    data = proto.encode_command(answering)
+    assert data[5] == 2 and data[6:8] == (0xBEEF).to_bytes(2, 'little')
+    assert proto.decode_command(data) == answering
     feedback = proto.Feedback(9, 456, 1.0, 0.5, 42.0, 150.0, 0.0, 3)
     data = proto.encode_feedback(feedback)
     assert len(data) == proto.FEEDBACK_SIZE == 48

@@ -44,6 +44,7 @@ class ReceivedCommand:
     clutch1_current_a: float
     clutch2_current_a: float
     flags: int
+    answers: int = 0  # with flags bit 1: low 16 bits of the feedback sequence answered
 
 
 def parse_command(data: bytes) -> ReceivedCommand | None:
@@ -57,7 +58,7 @@ def parse_command(data: bytes) -> ReceivedCommand | None:
         stamp_ns=int.from_bytes(data[12:20], 'little'),
         clutch1_current_a=struct.unpack('<f', data[20:24])[0],
         clutch2_current_a=struct.unpack('<f', data[24:28])[0],
-        flags=data[5])
+        flags=data[5], answers=int.from_bytes(data[6:8], 'little'))
 
 
 def feedback_datagram(sequence: int, stamp_ns: int, clutch1_a: float, clutch2_a: float,

@@ -56,6 +56,15 @@ class Graph:
         self.procs.append(proc)
         return proc
 
+    def start_composed(self, name, nodes, namespace='/bench'):
+        """One `composed` process hosting {node: (config params files, params)}."""
+        command = processes.composed_command(
+            {node: ([REPO / 'config' / f for f in files], params)
+             for node, (files, params) in nodes.items()}, self.log_dir, namespace)
+        proc = processes.start(command, self.env, self.log_dir / f'{name}.log')
+        self.procs.append(proc)
+        return proc
+
     def spin_until(self, predicate, timeout, step=0.01):
         deadline = time.monotonic() + timeout
         while not predicate():

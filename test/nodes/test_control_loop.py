@@ -65,16 +65,23 @@ class Recorder:
         return float(np.sqrt(np.mean(np.square(errors))))
 
 
-def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_params=None):
+def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_params=None,
+                composed=False):
+    """The four nodes as processes, or in one `composed` process."""
     g = Graph(env, log_dir)
     recorder = Recorder(g)
-    g.start('plant', 'plant', params_files=['plant.yaml'])
-    g.start('driver', 'driver', params_files=['driver.yaml'])
-    g.start('controller', 'torque_controller', params_files=['controller.yaml'], params={
-        'gear1_inverse_model': model_dir / 'gear1_inverse.yaml',
-        'gear2_inverse_model': model_dir / 'gear2_inverse.yaml', **(controller_params or {})})
-    g.start('scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
-            params={'scenario_file': model_dir / 'scenarios.yaml', **(scheduler_params or {})})
+    nodes = {'plant': (['plant.yaml'], {}), 'driver': (['driver.yaml'], {}),
+             'torque_controller': (['controller.yaml'], {
+                 'gear1_inverse_model': model_dir / 'gear1_inverse.yaml',
+                 'gear2_inverse_model': model_dir / 'gear2_inverse.yaml',
+                 **(controller_params or {})}),
+             'shift_scheduler': (['scheduler.yaml'], {
+                 'scenario_file': model_dir / 'scenarios.yaml', **(scheduler_params or {})})}
+    if composed:
+        g.start_composed('composed', nodes)
+    else:
+        for name, (files, params) in nodes.items():
+            g.start(name, name, params_files=files, params=params)
     return g, recorder
 
 
@@ -111,23 +118,45 @@ def test_feedforward_carries_the_load_over_dds(ros_env, tmp_path, model_dir):
         g.close()
 
 
-def autostart_run(env, log_dir, model_dir, steps):
-    g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'})
+def autostart_run(env, log_dir, model_dir, steps, composed=False, check=None):
+    g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'},
+                              composed=composed)
     try:
         assert g.spin_until(lambda: recorder.last() >= steps, 120), g.logs()
+        if check:
+            check(g)
         return {k: (m.clutch1_current_a, m.clutch2_current_a, m.output_torque_nm)
                 for k, m in recorder.measurements.items() if k <= steps}
     finally:
         g.close()
 
 
-def test_closed_loop_runs_with_the_same_seed_are_identical(ros_env, tmp_path, model_dir):
-    first = autostart_run(ros_env, tmp_path, model_dir, 1500)
-    second = autostart_run(ros_env, tmp_path, model_dir, 1500)
-    common = sorted(set(first) & set(second))
+def parameter_names(g, node):
+    from rcl_interfaces.srv import ListParameters
+
+    client = g.node.create_client(ListParameters, f'/bench/{node}/list_parameters')
+    return set(g.call(client, ListParameters.Request()).result.names)
+
+
+def test_closed_loop_runs_with_the_same_seed_are_identical_in_processes_or_composed(
+        ros_env, tmp_path, model_dir):
+    """Two runs with the same seed give the same samples, even composed.
+
+    The second runs the four nodes in one `composed` process, where each keeps its own
+    parameters (a /** file reaches only its node).
+    """
+    def own_parameters(g):
+        driver, controller = parameter_names(g, 'driver'), parameter_names(g, 'torque_controller')
+        assert 'backend' in driver and 'backend' not in controller
+        assert 'gear1_inverse_model' in controller and 'gear1_inverse_model' not in driver
+
+    separate = autostart_run(ros_env, tmp_path, model_dir, 1500)
+    composed = autostart_run(ros_env, tmp_path, model_dir, 1500, composed=True,
+                             check=own_parameters)
+    common = sorted(set(separate) & set(composed))
     assert len(common) > 1400
-    assert [first[k] for k in common] == [second[k] for k in common]
-    assert np.ptp([first[k][2] for k in common]) > 30.0  # the sine really ran
+    assert [separate[k] for k in common] == [composed[k] for k in common]
+    assert np.ptp([composed[k][2] for k in common]) > 30.0
 
 
 def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSINE,
@@ -227,7 +256,7 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         result = set_parameter('gear1.tracking_gain', double_value=-1.0)
         assert not result.successful and 'gear1.tracking_gain: must be 0' in result.reason
         # the scheduler dies: references go stale, the controller commands zero
-        scheduler = next(p for p in g.procs if p.log_path.name == 'scheduler.log')
+        scheduler = next(p for p in g.procs if p.log_path.name == 'shift_scheduler.log')
         processes.stop(scheduler)
         assert g.spin_until(lambda: states[-1].clutch1_command_a == 0.0 and
                             not states[-1].enabled, 30), g.logs()
@@ -253,7 +282,7 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         assert g.spin_until(lambda: recorder.last() > 1500 and recorder.truth, 60), g.logs()
         # the same hold started from rest: the unfaulted transient of this scenario
         unfaulted_peak = max(t.clutch1_coil_current_a for t in recorder.truth)
-        controller = next(p for p in g.procs if p.log_path.name == 'controller.log')
+        controller = next(p for p in g.procs if p.log_path.name == 'torque_controller.log')
         stopped_at = recorder.last()
         os.kill(controller.pid, signal.SIGSTOP)
         g.spin_until(lambda: False, 3.0)  # the driver takes over after 2 s (config)

@@ -77,6 +77,28 @@ def test_normal_exchange(bench_graph):
     assert g.spin_until(lambda: diagnostics and diag_values(diagnostics)['faults'] == 'none', 5)
 
 
+@pytest.mark.parametrize('bench_graph', [{'keepalive_period_s': 0.05}], indirect=True)
+def test_a_command_goes_out_when_it_arrives_not_on_the_tick(bench_graph):
+    """Event-driven I/O: a command is sent as it arrives, carrying the answered sample.
+
+    Each feedback is published as it comes; the keep-alive only resends (every 50-75 ms).
+    """
+    g, bench, measurements, diagnostics, pub = bench_graph
+    assert g.spin_until(lambda: len(measurements) > 5, 30), g.logs()
+    first = len(bench.commands)
+    started = time.monotonic()
+    command_for(g, pub, 0.7, 1.0)  # 100 commands/s, each answering the latest measurement
+    elapsed = time.monotonic() - started
+    received = bench.commands[first:]
+    answering = [c for c in received if c.flags & 2]
+    # the keep-alive alone would send at most 20 per second, and none that answer
+    assert len(answering) > 50 * elapsed, (len(answering), len(received), elapsed)
+    assert len(received) - len(answering) < 25 * elapsed
+    indices = {m.sample_index & 0xFFFF for m in measurements}
+    assert {c.answers for c in answering} <= indices
+    assert answering[-1].clutch1_current_a == pytest.approx(0.7, abs=1e-6)
+
+
 # This test is about a lossy link, not silence: it asserts that no fault latches, so a 0.3 s
 # stall of any of its three processes on a busy machine must not count as silence (1 s does).
 @pytest.mark.parametrize('bench_graph', [{'feedback_timeout_s': 1.0, 'watchdog_timeout_s': 1.0}],
