@@ -66,11 +66,11 @@ class Recorder:
 
 
 def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_params=None,
-                composed=False):
+                composed=False, plant_params=None):
     """The four nodes as processes, or in one `composed` process."""
     g = Graph(env, log_dir)
     recorder = Recorder(g)
-    nodes = {'plant': (['plant.yaml'], {}), 'driver': (['driver.yaml'], {}),
+    nodes = {'plant': (['plant.yaml'], plant_params or {}), 'driver': (['driver.yaml'], {}),
              'torque_controller': (['controller.yaml'], {
                  'gear1_inverse_model': model_dir / 'gear1_inverse.yaml',
                  'gear2_inverse_model': model_dir / 'gear2_inverse.yaml',
@@ -119,9 +119,17 @@ def test_feedforward_carries_the_load_over_dds(ros_env, tmp_path, model_dir):
 
 
 def autostart_run(env, log_dir, model_dir, steps, composed=False, check=None):
+    # Held at step 0 until this process's recorder has it: composed, the loop is matched
+    # within its process at once and would run ahead of a recorder in another one.
     g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'},
-                              composed=composed)
+                              composed=composed, plant_params={'lockstep_hold_at_index': 0})
     try:
+        assert g.spin_until(lambda: 0 in recorder.measurements, 60), g.logs()
+        client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
+        release = g.call(client, SetParameters.Request(parameters=[Parameter(
+            name='lockstep_hold_at_index', value=ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=-1))]))
+        assert release.results[0].successful, release.results[0].reason
         assert g.spin_until(lambda: recorder.last() >= steps, 120), g.logs()
         if check:
             check(g)
@@ -150,11 +158,12 @@ def test_closed_loop_runs_with_the_same_seed_are_identical_in_processes_or_compo
         assert 'backend' in driver and 'backend' not in controller
         assert 'gear1_inverse_model' in controller and 'gear1_inverse_model' not in driver
 
-    separate = autostart_run(ros_env, tmp_path, model_dir, 1500)
-    composed = autostart_run(ros_env, tmp_path, model_dir, 1500, composed=True,
+    steps = 1500
+    separate = autostart_run(ros_env, tmp_path, model_dir, steps)
+    composed = autostart_run(ros_env, tmp_path, model_dir, steps, composed=True,
                              check=own_parameters)
     common = sorted(set(separate) & set(composed))
-    assert len(common) > 1400
+    assert common == list(range(steps + 1)), (len(separate), len(composed))
     assert [separate[k] for k in common] == [composed[k] for k in common]
     assert np.ptp([composed[k][2] for k in common]) > 30.0
 
