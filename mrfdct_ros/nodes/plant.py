@@ -57,6 +57,10 @@ __all__ = ['PlantNode', 'main']
 _OFFER_PERIOD_S = 0.1
 # lockstep, waiting for a command: how often the waiting step is offered again, s
 _ALIVE_PERIOD_S = 0.5
+# realtime: a command answering a sample older than this when it is taken counts from that
+# sample, not from its arrival (a command taken late, behind a stall of this process, must
+# not keep the coils on), s
+_COMMAND_AGE_LIMIT_S = 0.1
 
 _PROFILE_DESCRIPTION = (
     'bench physics profile, one of ' + ', '.join(f'{p.name} ({p.summary})'
@@ -172,7 +176,7 @@ class PlantNode(Node):
         self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))
         self.timeout_s = float(values['lockstep_timeout_s'])
         self.command_timeout_s = float(values['command_timeout_s'])
-        self.last_command_wall = None
+        self.valid_until_wall = None  # realtime: when the held command goes stale (monotonic)
         self.held_command = np.zeros(2)
         self.started = False
         self.misses = 0
@@ -225,8 +229,14 @@ class PlantNode(Node):
             self.get_logger().warn(f'coil_drive {msg.sample_index}: non-finite current ignored')
             return
         if not self.lockstep:
+            now = time.monotonic()
+            answered = now
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if self._origin_wall is not None and stamp_ns:
+                answered = self._origin_wall + (stamp_ns - self._origin_stamp_ns) * 1e-9
             self.held_command = command
-            self.last_command_wall = time.monotonic()
+            self.valid_until_wall = min(now, answered + _COMMAND_AGE_LIMIT_S) + \
+                self.command_timeout_s
             return
         if msg.sample_index != self.plant.step_index:
             self.stale += 1  # a late duplicate or a command for another step
@@ -272,11 +282,6 @@ class PlantNode(Node):
 
     def _on_realtime_tick(self) -> None:
         now = time.monotonic()
-        if self.last_command_wall is not None and np.any(self.held_command != 0) and \
-                now - self.last_command_wall > self.command_timeout_s:
-            self.held_command = np.zeros(2)  # as the bench controller does (udp_protocol.md)
-            self.get_logger().warn(f'no coil_drive command for {self.command_timeout_s} s: '
-                                   'coils driven to zero')
         if self._origin_wall is None:
             self._origin_wall = now
             self._origin_stamp_ns = self.get_clock().now().nanoseconds
@@ -284,21 +289,34 @@ class PlantNode(Node):
             return
         # A 1 kHz timer in Python overruns; stepping by elapsed time keeps the sample clock
         # (and so every time constant and timeout downstream) true to the wall clock.
-        due = int((now - self._origin_wall) / self.plant.params.sample_time_s) - \
-            self.plant.step_index
+        dt = self.plant.params.sample_time_s
+        first = self.plant.step_index
+        due = int((now - self._origin_wall) / dt) - first
+        if due <= 0:
+            return
+        # The bench controller's rule, step by step: no command for command_timeout_s zeroes
+        # the coils from the step where it fell stale, also inside a catch-up after a stall.
+        commands = np.repeat(self.held_command[None, :], due, axis=0)
+        if self.valid_until_wall is not None and np.any(self.held_command != 0):
+            fresh = max(0, math.ceil((self.valid_until_wall - self._origin_wall) / dt) - first)
+            if fresh < due:
+                commands[fresh:] = 0.0
+                self.held_command = np.zeros(2)  # as the bench controller does
+                self.get_logger().warn(f'no coil_drive command for {self.command_timeout_s} s: '
+                                       'coils driven to zero')
         if due > self.max_catch_up:
             gap = due - self.max_catch_up
-            self.plant.advance(self.held_command)  # finishes the published step
+            self.plant.advance(commands[0])  # finishes the published step
             if gap > 1:
-                self.plant.simulate(np.broadcast_to(self.held_command, (gap - 1, 2)))
+                self.plant.simulate(commands[1:gap])
             self.skipped += gap
             if self.skipped == gap or self.skipped // 1000 > (self.skipped - gap) // 1000:
                 self.get_logger().warn(
                     f'realtime: {self.skipped} samples advanced but not published so far '
                     f'(fell {due} samples behind the wall clock)')
-            due = self.max_catch_up
-        for _ in range(due):
-            self._advance(self.held_command)
+            commands = commands[gap:]
+        for command in commands:
+            self._advance(command)
 
     # --- services ------------------------------------------------------------------------
 

@@ -462,19 +462,32 @@ def test_a_dead_plant_is_a_feedback_fault(graph):
 
 
 def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
-    """The bench controller's rule (docs/udp_protocol.md), so the second guard is testable."""
-    g = graph(plant_params={'clock_mode': 'realtime'})
+    """The bench controller's rule (docs/udp_protocol.md), so the second guard is testable.
+
+    The plant is stopped for 0.5 s around the kill, as a loaded machine stalls a process: a
+    fresh-clone run once saw the coils on 959 samples after the kill, when the plant took the
+    driver's last command behind a stall and counted its 50 ms from then. Every sample is
+    published (no catch-up skipping), so the test sees where the coils went off.
+    """
+    import os
+    import signal
+
+    g = graph(plant_params={'clock_mode': 'realtime', 'max_catch_up_steps': 100_000})
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
     assert g.spin_until(lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9, 60), \
         g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
+    plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
     # The sample of the kill is found by its stamp (the realtime plant stamps each sample
     # with the wall time it falls due): this process's view of the stream can lag the plant
     # by seconds on a loaded machine, so the last sample received is not where the plant is.
+    os.kill(plant.pid, signal.SIGSTOP)
     killed_ns = time.time_ns()
     driver.kill()
     driver.wait(10)
     g.procs.remove(driver)
+    time.sleep(0.5)
+    os.kill(plant.pid, signal.SIGCONT)
 
     def stamp_ns(t):
         return t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
