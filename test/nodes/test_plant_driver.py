@@ -234,9 +234,17 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
     assert tied, 'tie-up not detected'
     assert final_truth(ctl, 'clutch1_coil_current_a') < 0.05
     assert final_truth(ctl, 'clutch2_coil_current_a') < 0.05
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    shifting = []
+    g.node.create_subscription(DiagnosticArray, '/diagnostics', lambda a: shifting.extend(
+        kv.value == 'true' for st in a.status for kv in st.values
+        if kv.key == 'shift_active'), 10)
     gear.publish(GearState(state=GearState.STATE_UPSHIFTING, gear=1, target_gear=2,
                            shift_active=True))
-    g.spin_until(lambda: False, 0.3)
+    # the driver has the announcement before the reset (a fixed 0.3 s was too short for a
+    # loaded machine: the tie-up latched again before the announcement arrived)
+    assert g.spin_until(lambda: shifting and shifting[-1], 30), g.logs()
     reset = g.node.create_client(Trigger, '/bench/driver/reset')
     assert g.call(reset, Trigger.Request()).success
     mark = ctl.last_index()
