@@ -76,6 +76,10 @@ class SafetySupervisor:
         self.last_output_s: float | None = None
         self.last_command_s: float | None = None
         self.last_feedback_s: float | None = None
+        self.last_check_s: float | None = None       # of check_feedback
+        self.listening_since_s = -math.inf           # end of the latest own stall
+        self.stalls = 0
+        self.longest_stall_s = 0.0
         self.command_a = np.zeros(2)
         self.latched: dict[str, str] = {}
         self.shift_active = False
@@ -124,12 +128,28 @@ class SafetySupervisor:
             self.latch('sensor', f'current ({clutch1_a:.3f}, {clutch2_a:.3f}) A outside '
                                  f'+-{self.config.current_plausible_a} A')
 
-    def check_feedback(self, now_s: float) -> None:
-        """Latch a fault if feedback is older than feedback_timeout_s (once it has started)."""
-        if self.last_feedback_s is not None and \
-                now_s - self.last_feedback_s > self.config.feedback_timeout_s:
-            self.latch('feedback', f'no feedback for {now_s - self.last_feedback_s:.3f} s '
-                                   f'(limit {self.config.feedback_timeout_s} s)')
+    def check_feedback(self, now_s: float) -> float | None:
+        """Latch a fault if the bench was silent for feedback_timeout_s while the driver listened.
+
+        Called periodically. A gap of more than half the timeout since the previous call is a
+        stall of the driver's own process (descheduled, or a DDS write blocked while a new
+        reader matched, with the interpreter lock held): the silence is then counted afresh
+        from the end of the stall, since a bench that answers commands could not answer those
+        the stalled driver never sent. Returns the stall's length, else None.
+        """
+        timeout = self.config.feedback_timeout_s
+        previous, self.last_check_s = self.last_check_s, now_s
+        if previous is not None and now_s - previous > timeout / 2:
+            stall = now_s - previous
+            self.stalls += 1
+            self.longest_stall_s = max(self.longest_stall_s, stall)
+            self.listening_since_s = now_s
+            return stall
+        if self.last_feedback_s is not None:
+            silent_s = now_s - max(self.last_feedback_s, self.listening_since_s)
+            if silent_s > timeout:
+                self.latch('feedback', f'no feedback for {silent_s:.3f} s (limit {timeout} s)')
+        return None
 
     def set_emergency_stop(self, asserted: bool) -> None:
         """E-stop input; asserting it latches until reset() with it released."""
@@ -170,8 +190,10 @@ class SafetySupervisor:
         cleared = sorted(self.latched)
         # inputs, not faults: they survive a reset
         shift = self.shift_active, self.shift_until_s, self.shift_expiries
+        stalls = self.stalls, self.longest_stall_s
         self.__post_init__()
         self.shift_active, self.shift_until_s, self.shift_expiries = shift
+        self.stalls, self.longest_stall_s = stalls
         return True, f'cleared {cleared}' if cleared else 'no faults to clear'
 
     # --- output --------------------------------------------------------------------------

@@ -453,7 +453,10 @@ class DriverNode(Node):
         # Before the bench's first answer the driver is waiting for it, which is no fault:
         # the silence clock starts with the first valid feedback.
         before = set(self.supervisor.latched)
-        self.supervisor.check_feedback(now)
+        stall = self.supervisor.check_feedback(now)
+        if stall is not None:
+            self.get_logger().warn(f'driver stalled for {stall:.3f} s (not scheduled, or a DDS '
+                                   'write blocked): feedback silence is counted from now')
         for kind in set(self.supervisor.latched) - before:
             self.get_logger().error(f'fault latched: {self.supervisor.latched[kind]}')
         if now - self.link.sent_at >= self.keepalive_period_s:
@@ -524,7 +527,8 @@ class DriverNode(Node):
             values.update(udp_lost=str(self.feedback_filter.lost),
                           udp_reordered=str(self.feedback_filter.dropped_old),
                           udp_resyncs=str(self.feedback_filter.resyncs),
-                          bench_status=f'0x{self.bench_status:08x}')
+                          bench_status=f'0x{self.bench_status:08x}',
+                          stalls=str(sup.stalls), longest_stall_s=f'{sup.longest_stall_s:.3f}')
         status = DiagnosticStatus(level=level, name='mrfdct_ros: driver', message=message,
                                   hardware_id=self.hardware_id,
                                   values=[KeyValue(key=k, value=v) for k, v in values.items()])

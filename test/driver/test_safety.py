@@ -129,6 +129,31 @@ def test_stale_feedback_latches():
     assert 'no feedback for 0.060 s' in sup.latched['feedback']
 
 
+def test_an_own_stall_is_not_counted_as_bench_silence():
+    """The driver not scheduled for 0.3 s: the bench's silence counts from the stall's end."""
+    sup = SafetySupervisor(SafetyConfig(feedback_timeout_s=0.05))
+    sup.measurement(0.0, 0.0, 0.0, 10.0)
+    for now in np.arange(0.0025, 0.0201, 0.0025):
+        assert sup.check_feedback(now) is None
+    assert sup.check_feedback(0.32) == pytest.approx(0.30)  # the stall, measured
+    assert not sup.latched and sup.stalls == 1 and sup.longest_stall_s == pytest.approx(0.30)
+    for now in np.arange(0.3225, 0.3676, 0.0025):  # a silent bench still latches, 50 ms on
+        sup.check_feedback(now)
+    assert not sup.latched
+    sup.check_feedback(0.3725)
+    assert 'no feedback for 0.052 s' in sup.latched['feedback']
+    assert sup.reset()[0] and sup.stalls == 1  # a count, not a fault
+
+
+def test_a_gap_shorter_than_half_the_timeout_is_no_stall():
+    sup = SafetySupervisor(SafetyConfig(feedback_timeout_s=0.05))
+    sup.measurement(0.0, 0.0, 0.0, 10.0)
+    sup.check_feedback(0.01)
+    assert sup.check_feedback(0.035) is None and sup.stalls == 0
+    sup.check_feedback(0.051)
+    assert 'no feedback for 0.051 s' in sup.latched['feedback']
+
+
 @pytest.mark.parametrize(('settings', 'message'), [
     ({'slew_rate_a_s': 0.0}, 'slew_rate_a_s: must be positive'),
     ({'watchdog_timeout_s': float('inf')}, 'watchdog_timeout_s: must be positive and finite'),

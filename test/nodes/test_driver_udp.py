@@ -143,6 +143,38 @@ def test_silent_controller_faults_and_commands_go_to_zero(bench_graph):
     assert 'fault latched' in g.logs()
 
 
+def test_a_stall_of_the_driver_itself_is_not_a_bench_fault(bench_graph):
+    """SIGSTOP the driver for 0.5 s (its feedback limit is 0.3 s): the bench did not go silent.
+
+    Such stalls happen: a DDS write blocks, with the interpreter lock held, while a new reader
+    of the topic matches (0.16-0.33 s measured here). A latched feedback fault would stop the
+    bench each time someone starts `ros2 topic echo`.
+    """
+    import os
+    import signal
+
+    g, bench, measurements, diagnostics, pub = bench_graph
+    command_for(g, pub, 1.0, 0.5)
+    driver = g.procs[0]
+    os.kill(driver.pid, signal.SIGSTOP)
+    try:
+        command_for(g, pub, 1.0, 0.5)
+    finally:
+        os.kill(driver.pid, signal.SIGCONT)
+    command_for(g, pub, 1.0, 0.5)
+    assert g.spin_until(lambda: diagnostics and float(diag_values(diagnostics)['longest_stall_s'])
+                        > 0, 5), g.logs()
+    values = diag_values(diagnostics)
+    stamps = [c.stamp_ns for c in bench.commands]
+    gap_s = max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) / 1e9
+    print(f'[figure] driver SIGSTOP 0.5 s: stall reported {values["longest_stall_s"]} s, '
+          f'largest command gap {gap_s:.3f} s, faults {values["faults"]}')
+    assert values['faults'] == 'none', g.logs()
+    assert int(values['stalls']) >= 1 and float(values['longest_stall_s']) >= 0.45
+    assert 'driver stalled for' in g.logs()
+    assert bench.commands[-1].clutch1_current_a == pytest.approx(1.0, abs=1e-6)
+
+
 def test_a_stray_far_ahead_sequence_number_is_resynchronised(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
     command_for(g, pub, 1.0, 0.5)
@@ -189,7 +221,10 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
 
     g, bench, measurements, diagnostics, pub = bench_graph
     command_for(g, pub, 0.5, 0.5)
+    assert g.spin_until(lambda: diagnostics and 'udp_bad' in diag_values(diagnostics), 5)
+    bad_before = int(diag_values(diagnostics)['udp_bad'])
     first = len(bench.commands)
+    started = time.monotonic()
     flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(g.driver_port)],
                              stdout=subprocess.PIPE, text=True)
     while flood.poll() is None:
@@ -197,11 +232,21 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     sent, flooded_s = flood.stdout.read().split()
     flood.stdout.close()
     command_for(g, pub, 0.5, 0.3)
+    report = len(diagnostics)
+    assert g.spin_until(lambda: len(diagnostics) > report, 5)  # a report from after the flood
+    read = int(diag_values(diagnostics)['udp_bad']) - bad_before
+    elapsed_s = time.monotonic() - started
     stamps = [c.stamp_ns for c in bench.commands[first:]]
     gap_ms = max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) / 1e6
-    print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, largest gap '
-          f'between command datagrams {gap_ms:.1f} ms (500 Hz: 2 ms)')
+    print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, the driver '
+          f'read {read} in {elapsed_s:.2f} s, largest gap between command datagrams '
+          f'{gap_ms:.1f} ms (keep-alive: 7.5 ms)')
     assert int(sent) == 150_000
-    # unbounded reading was measured at 31 ms for a third of this flood; 2 ms is one period
-    assert gap_ms < 25.0
-    assert g.spin_until(lambda: int(diag_values(diagnostics)['udp_bad']) > 1000, 5)
+    assert read > 1000
+    # The bound itself: at most 32 datagrams per 2 ms period (16 000/s). Unbounded, the
+    # driver read 61 000-75 000 of this flood (180 000/s or more).
+    assert read <= 32 * 500 * elapsed_s
+    # The bench controller zeroes its coils after 50 ms without a command: the stream must
+    # never pause that long (7.5-10 ms measured, bounded or not, since the commands go out
+    # from another thread).
+    assert gap_ms < 50.0
