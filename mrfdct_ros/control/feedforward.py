@@ -7,13 +7,19 @@ it needs only the reference and its derivatives, never the measurement.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.errors import IdentificationError
 from mrfdct_ros.ident.model import LinearModel
 
-__all__ = ['InverseFeedforward', 'check_inverse_model']
+__all__ = ['HOT_SWAP_BLEND_S', 'InverseFeedforward', 'check_inverse_model']
+
+# A model swapped in mid-run takes over from the old one's current with this time constant:
+# long against the 1 ms sample, short against a test sine's period.
+HOT_SWAP_BLEND_S = 0.05
 
 
 def check_inverse_model(model: LinearModel, gear: int, dt_s: float,
@@ -41,10 +47,12 @@ class InverseFeedforward:
         self.model = model
         self.channel = model.spec.inputs[0].channel
         self.n_lagged = len(feat.lagged_features(model.spec))
+        self.offset_decay = math.exp(-model.spec.dt_s / HOT_SWAP_BLEND_S)
         self.reset()
 
     def reset(self, torque_nm: float = 0.0) -> None:
         """State at rest at a constant reference torque_nm (steady state of the model)."""
+        self.offset_a = 0.0
         f, regime = feat.features_at(self.model.spec, {self.channel: (torque_nm, 0.0, 0.0)})
         a, b = self.model.matrices(regime)
         n = a.shape[0]
@@ -54,11 +62,28 @@ class InverseFeedforward:
             raise IdentificationError(
                 f'model {self.model.model_id}: no steady state (I - A singular)') from None
 
+    def output(self, torque_nm: float, rate_nm_s: float = 0.0, accel_nm_s2: float = 0.0) -> float:
+        """The current this sample would get, without advancing the state."""
+        f, _ = feat.features_at(self.model.spec,
+                                {self.channel: (torque_nm, rate_nm_s, accel_nm_s2)})
+        return float((self.model.c @ self.state + self.model.d @ f)[0]) + self.offset_a
+
+    def continue_from(self, current_a: float, share: tuple[float, float, float]) -> None:
+        """Take over from another model that gives current_a for this share (a hot swap).
+
+        This model starts settled at the share's torque; the difference to current_a is
+        carried as an offset that fades with the time constant HOT_SWAP_BLEND_S, so the
+        command moves from the old model's current to this model's without a step.
+        """
+        self.reset(share[0])
+        self.offset_a = current_a - self.output(*share)
+
     def step(self, torque_nm: float, rate_nm_s: float, accel_nm_s2: float) -> float:
         """Feedforward current for this sample, then advance the model's state."""
         f, regime = feat.features_at(self.model.spec,
                                      {self.channel: (torque_nm, rate_nm_s, accel_nm_s2)})
         a, b = self.model.matrices(regime)
-        current = float((self.model.c @ self.state + self.model.d @ f)[0])
+        current = float((self.model.c @ self.state + self.model.d @ f)[0]) + self.offset_a
         self.state = a @ self.state + b @ f
+        self.offset_a *= self.offset_decay
         return current

@@ -91,8 +91,12 @@ class TorqueControlCore:
         error = check_inverse_model(model, gear, self.config.dt_nominal_s)
         if error is None:
             feedforward = InverseFeedforward(model)
-            # a swap mid-run starts the new model settled on the present reference (no bump)
-            feedforward.reset(self.last_shares[gear - 1][0])
+            share = tuple(float(v) for v in self.last_shares[gear - 1])
+            previous = self.feedforward[gear]
+            if previous is None:
+                feedforward.reset(share[0])
+            else:  # a swap mid-run continues from the old model's current (no bump)
+                feedforward.continue_from(previous.output(*share), share)
             self.feedforward[gear] = feedforward
         return error
 

@@ -1,14 +1,17 @@
 """Feedforward from inverse models, shift profiles and the scheduler's state machine."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from helpers.models import excitation_segment, inverse_models
 
 from mrfdct_ros.control import ControllerConfig, TorqueControlCore, check_inverse_model
+from mrfdct_ros.control.torque_control import Reference
 from mrfdct_ros.control import references as refs
 from mrfdct_ros.control.closed_loop import run_closed_loop
 from mrfdct_ros.control.scheduler import ScenarioError, ShiftScheduler, load_scenarios
-from mrfdct_ros.control.shift import profile, split
+from mrfdct_ros.control.shift import ShiftMonitor, profile, split
 from mrfdct_ros.ident import Segment, fit_model
 from mrfdct_ros.ident.features import compute_features, features_at
 from mrfdct_ros.ident.spec import load_specs
@@ -43,6 +46,49 @@ def test_inverse_model_checks_name_the_problem(models):
     assert 'not inverse' in check_inverse_model(forward, 1, DT)
     core = TorqueControlCore(ControllerConfig())
     assert core.set_model(2, models[1]) is not None and core.feedforward[2] is None
+
+
+def scaled(model, model_id, a_factor=1.0, b_factor=1.0):
+    """The model with A and B (and every local model's) scaled."""
+    return dataclasses.replace(model, model_id=model_id, a=model.a * a_factor,
+                               b=model.b * b_factor,
+                               bank=[(a * a_factor, b * b_factor) for a, b in model.bank])
+
+
+def hold(core, steps, torque_nm=40.0, start=0):
+    """Feedforward commands of clutch 1 at a constant demand."""
+    reference = Reference(torque=(torque_nm, 0.0, 0.0), gear=1)
+    return np.array([core.step((start + k) * DT, reference, torque_nm).commands[0]
+                     for k in range(steps)])
+
+
+def test_an_unstable_inverse_model_is_refused_and_the_old_one_kept(models):
+    core = TorqueControlCore(ControllerConfig(mode='feedforward'), {1: models[1]})
+    kept = core.feedforward[1]
+    radius = models[1].spectral_radius
+    unstable = scaled(models[1], 'gear1_unstable', a_factor=1.01 / radius)
+    assert unstable.spectral_radius == pytest.approx(1.01)
+    reason = core.set_model(1, unstable)
+    assert reason == 'model gear1_unstable: unstable (spectral radius 1.0100)'
+    assert core.feedforward[1] is kept
+    with pytest.raises(ValueError, match='unstable'):
+        TorqueControlCore(ControllerConfig(), {1: unstable})
+
+
+def test_a_hot_swap_to_different_matrices_changes_the_feedforward_without_a_bump(models):
+    """B 20 % larger: the command moves to the new model's current, smoothly."""
+    core = TorqueControlCore(ControllerConfig(mode='feedforward'), {1: models[1]})
+    before = hold(core, 500)
+    stronger = scaled(models[1], 'gear1_stronger', b_factor=1.2)
+    assert core.set_model(1, stronger) is None
+    after = hold(core, 3000, start=500)
+    settled = TorqueControlCore(ControllerConfig(mode='feedforward'), {1: stronger})
+    target = hold(settled, 3000)[-1]
+    assert abs(target - before[-1]) > 0.05  # the models really differ
+    assert abs(after[0] - before[-1]) < 1e-6  # no step at the swap
+    steps = np.abs(np.diff(np.concatenate([before[-1:], after])))
+    assert steps.max() < 0.1 * abs(target - before[-1])  # no step later either
+    assert after[-1] == pytest.approx(target, abs=1e-3)  # the new model's own current
 
 
 def paper_group_rmse(models, mode, gear=1, frequency=1.5, amplitude=50.0, bias=10.0):
@@ -110,6 +156,51 @@ def test_split_shares_add_up_to_the_demand():
     for a, b, total in zip(off, on, (50.0, 10.0, 1.0), strict=True):
         assert np.allclose(a + b, total)
     assert on[0][0] == 0.0 and off[0][-1] == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize('upshift', [True, False])
+@pytest.mark.parametrize('name', ['linear', 'cosine', 's_curve'])
+def test_split_derivatives_match_finite_differences_of_the_shares(name, upshift):
+    """Each share's rate and acceleration against the numerical derivative of its value.
+
+    The demand varies during the handover, so every product-rule term counts.
+    """
+    handover_s = 0.3
+    t = np.linspace(0.0, handover_s, 30001)
+    torque, rate, accel = 50 + 20 * np.sin(7 * t), 140 * np.cos(7 * t), -980 * np.sin(7 * t)
+    for value, d1, d2 in split(name, t / handover_s, handover_s, torque, rate, accel, upshift):
+        inner = slice(20, -20)  # the profiles' derivatives jump at s = 0 and 1
+        assert np.allclose(np.gradient(value, t)[inner], d1[inner], rtol=0, atol=0.05)
+        assert np.allclose(np.gradient(d1, t)[inner], d2[inner], rtol=0, atol=2.0)
+    (clutch1, _, _), (clutch2, _, _) = split(name, np.array([0.0, 1.0]), handover_s,
+                                             50.0, 0.0, 0.0, upshift)
+    handing, taking = ([50.0, 0.0], [0.0, 50.0]) if upshift else ([0.0, 50.0], [50.0, 0.0])
+    assert clutch1.tolist() == pytest.approx(handing) and clutch2.tolist() == pytest.approx(taking)
+
+
+def feed_overlap(monitor, steps, on_nm, off_nm, reference_nm=40.0):
+    for _ in range(steps):
+        monitor.add(reference_nm, reference_nm, off_nm, on_nm, 2 * reference_nm)
+
+
+def test_a_tie_up_is_counted_after_its_hold_time_and_re_arms():
+    """Both clutches engaged: counted once the overlap outlasts max_overlap_s (50 steps)."""
+    monitor = ShiftMonitor(dt_s=0.001, max_overlap_s=0.05)
+    feed_overlap(monitor, 100, on_nm=40.0, off_nm=40.0)
+    assert monitor.tie_up_violations == pytest.approx(50, abs=1)
+    feed_overlap(monitor, 10, on_nm=40.0, off_nm=0.0)  # released: the hold time starts afresh
+    feed_overlap(monitor, 45, on_nm=40.0, off_nm=40.0)
+    assert monitor.tie_up_violations == pytest.approx(50, abs=1)
+    assert monitor.figures()['tie_up_violations'] == monitor.tie_up_violations
+
+
+@pytest.mark.parametrize(('on_nm', 'off_nm', 'counted'), [
+    (40.0, 0.81, True), (40.0, 0.79, False),   # released below 2 % of the demand (0.8 N*m)
+    (39.3, 40.0, True), (39.1, 40.0, False)])  # carrying from 98 % of the demand (39.2 N*m)
+def test_the_tie_up_thresholds_are_the_configured_fractions(on_nm, off_nm, counted):
+    monitor = ShiftMonitor(dt_s=0.001, max_overlap_s=0.05, release_fraction=0.02)
+    feed_overlap(monitor, 100, on_nm=on_nm, off_nm=off_nm)
+    assert (monitor.tie_up_violations > 0) == counted
 
 
 def run_scheduler(scheduler, steps, measured=lambda ref: ref.torque[0]):

@@ -97,6 +97,44 @@ def test_matches_pydmd_dmdc(ranks):
         assert np.max(np.abs(streamed.b - b_ref.real)) < 1e-6
 
 
+def matched_pairs(ours, theirs):
+    """Pair eigenvalues (and their columns) by nearest value; asserts a one-to-one match."""
+    order = [int(np.argmin(np.abs(theirs - value))) for value in ours]
+    assert sorted(order) == list(range(len(theirs)))
+    return order
+
+
+@pytest.mark.parametrize('ranks', [(None, None), (4, 3), (4, 2), (3, 2)])
+def test_eigenvalues_and_modes_match_pydmd_dmdc(ranks):
+    """Eigenvalues equal, and each mode parallel to PyDMD's (a mode has a free complex scale)."""
+    pydmd = pytest.importorskip('pydmd')
+    rank_omega, rank_output = ranks
+    x, xp, u = trajectory(5_000, noise=0.02, seed=4)
+    reference = pydmd.DMDc(svd_rank=rank_output or -1, svd_rank_omega=rank_omega or -1)
+    reference.fit(np.hstack([x, xp[:, -1:]]), u)
+    ours = exact_dmdc(x, xp, u, rank_omega=rank_omega, rank_output=rank_output, scale=False)
+    order = matched_pairs(ours.eigenvalues, reference.eigs)
+    assert np.allclose(ours.eigenvalues, reference.eigs[order], atol=1e-9)
+    for k, j in enumerate(order):
+        mine, theirs = ours.modes[:, k], reference.modes[:, j]
+        alignment = abs(np.vdot(mine, theirs)) / (np.linalg.norm(mine) * np.linalg.norm(theirs))
+        assert alignment == pytest.approx(1.0, abs=1e-9), (k, alignment)
+
+
+def test_exact_modes_are_eigenvectors_of_the_least_squares_operator():
+    """Untruncated: A Phi = Phi Lambda, with A from numpy's least squares, not from an SVD."""
+    x, xp, u = trajectory(5_000, noise=0.02, seed=5)
+    ours = exact_dmdc(x, xp, u, scale=False)
+    operator = np.linalg.lstsq(np.vstack([x, u]).T, xp.T, rcond=None)[0].T
+    a = operator[:, :3]
+    assert np.allclose(ours.a, a, atol=1e-10)
+    assert np.allclose(np.sort_complex(ours.eigenvalues), np.sort_complex(np.linalg.eigvals(a)),
+                       atol=1e-10)
+    for k, value in enumerate(ours.eigenvalues):
+        mode = ours.modes[:, k]
+        assert np.linalg.norm(a @ mode - value * mode) < 1e-9 * np.linalg.norm(mode)
+
+
 def test_row_scaling_keeps_a_small_input_through_truncation():
     # Torque-like state ~30, current ~1, second derivative ~1e4: drop one rank of Omega.
     rng = np.random.default_rng(5)
