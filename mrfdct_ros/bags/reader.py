@@ -14,7 +14,7 @@ import tempfile
 import warnings
 import weakref
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +29,8 @@ from mrfdct_ros.bags.typestore import make_typestore
 from mrfdct_ros.ident.signals import Segment
 from mrfdct_ros.ident.store import SegmentStore
 
-__all__ = ['CHUNK_MESSAGES', 'BagError', 'BagSalvageWarning', 'FieldPath', 'iter_series',
-           'read_series', 'segments_from_bags']
+__all__ = ['CHUNK_MESSAGES', 'BagError', 'BagSalvageWarning', 'FieldPath', 'bag_topic',
+           'iter_series', 'read_series', 'sample_spacing', 'segments_from_bags']
 
 _STEP = re.compile(r'^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$')
 
@@ -45,9 +45,9 @@ class FieldPath:
 
     @classmethod
     def parse(cls, text: str) -> FieldPath:
-        """Parse '/topic:field.sub[2]'."""
+        """Parse '/topic:field.sub[2]' (the topic's leading slash may be left out)."""
         topic, sep, path = text.partition(':')
-        if not sep or not topic.startswith('/') or not path:
+        if not sep or topic.strip('/') == '' or not path:
             raise BagError(f'field path {text!r}: expected /topic:field[.field][index]')
         steps = []
         for part in path.split('.'):
@@ -147,6 +147,16 @@ def _reason(exc: BaseException) -> str:
     return ' '.join(str(exc).split())
 
 
+def bag_topic(topic: str, topics) -> str | None:
+    """The bag's own name for topic: as given, else with or without its leading slash.
+
+    rosbag2_cpp's Writer records a topic named without a slash as it was given ('synthetic'),
+    and converted bags carry names like 'AAA': '/synthetic' and 'synthetic' both find it.
+    """
+    other = topic[1:] if topic.startswith('/') else '/' + topic
+    return topic if topic in topics else other if other in topics else None
+
+
 CHUNK_MESSAGES = 65536  # raw messages buffered per topic before they are decoded
 
 
@@ -168,9 +178,11 @@ def iter_series(bag: str | Path, fields: dict[str, str], time_source: str = 'hea
     try:
         topics = {c.topic: c for c in reader.connections}
         for channel, field in parsed.items():
-            if field.topic not in topics:
+            name = bag_topic(field.topic, topics)
+            if name is None:
                 raise BagError(f'{path}: no topic {field.topic} (channel {channel}); topics: '
                                f'{sorted(topics)}')
+            parsed[channel] = replace(field, topic=name)
         wanted = {f.topic for f in parsed.values()}
         connections = [topics[t] for t in wanted]
         total = sum(c.msgcount for c in connections)
@@ -332,20 +344,66 @@ def segments_from_bags(bags, fields: dict[str, str], dt_s: float, time_source: s
     so memory stays flat however long the bags are.
     """
     segments = []
-    for bag in [bags] if isinstance(bags, (str, Path)) else bags:
+    bags = [bags] if isinstance(bags, (str, Path)) else list(bags)
+    spacing: dict[str, float] = {}  # channel -> largest mean sample spacing over the bags
+    for bag in bags:
         labels = {c: f'{bag}: channel {c} ({fields[c]})' for c in fields}
         grid = UniformGrid(labels, dt_s, max_gap_factor, min_duration_s)
         sinks = _Sinks(Path(bag), list(fields), dt_s, store)
+        timing: dict[str, list] = {}  # channel -> [samples, first t, last t]
         for channel, t, values in iter_series(bag, fields, time_source, fast, progress):
+            if len(t):
+                entry = timing.setdefault(channel, [0, t[0], t[0]])
+                entry[0], entry[2] = entry[0] + len(t), t[-1]
             sinks.take(grid.add(channel, t, values))
+        for channel, (count, first, last) in timing.items():
+            if count > 1:
+                spacing[channel] = max(spacing.get(channel, 0.0), (last - first) / (count - 1))
         sinks.take(grid.finish())
         for index, segment in sinks.done:
             segment.name = Path(bag).name if grid.intervals == 1 else \
                 f'{Path(bag).name}#{index}'
             segments.append(segment)
     if not segments:
-        raise BagError(f'{bags}: no interval where every channel has data')
+        raise BagError(_no_interval(bags, fields, spacing, dt_s, max_gap_factor))
     return segments
+
+
+def _no_interval(bags, fields, spacing, dt_s, max_gap_factor) -> str:
+    """Why no grid interval has every channel: a channel sampled slower than the grid allows."""
+    names = ', '.join(str(b) for b in bags)
+    limit = max_gap_factor * dt_s
+    slow = {c: step for c, step in spacing.items() if step > limit}
+    if not slow:
+        return f'{names}: no interval where every channel has data'
+    channel, step = max(slow.items(), key=lambda item: item[1])
+    return (f'{names}: no interval where every channel has data on the {dt_s:g} s grid: '
+            f'channel {channel} ({fields[channel]}) has a sample every {step:.4g} s '
+            f'({1 / step:.4g} Hz), more than max_gap_factor {max_gap_factor:g} x dt_s apart; '
+            f'use a sample time of at least {step:.4g} s (mrfdct-identify --dt {step:.4g}, or '
+            '--dt auto)')
+
+
+def sample_spacing(bag: str | Path, fields: dict[str, str], time_source: str = 'header',
+                   samples: int = 1000) -> dict[str, float]:
+    """Median spacing, s, of each channel's first samples (reads only as far as needed)."""
+    stamps: dict[str, list[np.ndarray]] = {c: [] for c in fields}
+    seen = dict.fromkeys(fields, 0)
+    for channel, t, _ in iter_series(bag, fields, time_source):
+        stamps[channel].append(t)
+        seen[channel] += len(t)
+        if min(seen.values()) >= samples:
+            break
+    spacing = {}
+    for channel, parts in stamps.items():
+        t = np.concatenate(parts)[:samples] if parts else np.empty(0)
+        steps = np.diff(t)
+        steps = steps[steps > 0]
+        if not len(steps):
+            raise BagError(f'{bag}: channel {channel} ({fields[channel]}): fewer than two '
+                           'distinct time stamps, no sample time can be derived')
+        spacing[channel] = float(np.median(steps))
+    return spacing
 
 
 class _Sinks:

@@ -9,12 +9,18 @@ Prints the model, its free-run metrics per segment and the spectral radius; writ
 YAML atomically and, with --plot, a PNG of measured against free-run simulated output.
 Each bag is read once; the resampled data go to a temporary folder (--work-dir) and are
 fitted and evaluated from there a block at a time, so memory stays flat for any bag length.
-Exit code 0 on success, 1 with a one-line reason on any failure, 2 for bad usage.
+Slow topics: --dt sets the sample time (the spec's dt_s otherwise); --dt auto takes the
+slowest channel's median sample spacing in the first training bag.
+
+Exit codes: 0 success; 1 the data or a file refused (bag, topic, field, spec, model), with one
+line naming it; 2 bad usage (an unknown option or channel, a malformed value, a missing
+--work-dir), with one line. Nothing is written on a refusal.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import warnings
 from pathlib import Path
@@ -25,6 +31,7 @@ from mrfdct_ros.bags.reader import (
     CHUNK_MESSAGES,
     BagError,
     BagSalvageWarning,
+    sample_spacing,
     segments_from_bags,
 )
 from mrfdct_ros.ident import IdentificationError, fit_model
@@ -40,8 +47,30 @@ DEFAULT_FIELDS = ('clutch1_current_a', 'clutch2_current_a', 'output_torque_nm',
                   'input_speed_rad_s', 'output_speed_rad_s')
 
 
+class UsageError(Exception):
+    """Bad usage: exit code 2, one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(f'{message} (see --help)')
+
+
+def _sample_time(text: str) -> float | str:
+    if text == 'auto':
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds or 'auto'") \
+            from None
+    if not value > 0 or value == float('inf'):
+        raise argparse.ArgumentTypeError(f'{text} s must be positive and finite')
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='mrfdct-identify', description=__doc__.split('\n\n')[0],
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split('\n\n', 2)[2])
     parser.add_argument('bags', nargs='+', type=Path, help='training bags (dirs or .mcap)')
@@ -62,6 +91,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--work-dir', type=Path, default=None,
                         help='folder for the resampled data while identifying, 8 bytes per '
                              'sample and channel, removed afterwards (default: system temp)')
+    parser.add_argument('--dt', type=_sample_time, default=None, metavar='SECONDS|auto',
+                        help="sample time of the identification grid (default: the spec's "
+                             "dt_s); 'auto': the slowest channel's median sample spacing")
     parser.add_argument('--min-fit', type=float, default=None,
                         help='refuse the model if a held-out free-run fit %% is below this')
     return parser
@@ -73,8 +105,8 @@ def _fields(spec, overrides: list[str]) -> dict[str, str]:
     for item in overrides:
         channel, sep, path = item.partition('=')
         if not sep or channel not in fields:
-            raise IdentificationError(f'--field {item!r}: expected CHANNEL=/topic:field with '
-                                      f'CHANNEL one of {channels}')
+            raise UsageError(f'--field {item}: expected CHANNEL=/topic:field with CHANNEL one '
+                             f"of the spec's channels {', '.join(channels)}")
         fields[channel] = path
     return fields
 
@@ -90,6 +122,12 @@ def _table(model) -> str:
         lines.append(f"  {f['segment']:<28} {str(f['held_out']):>8} {f['samples']:>8} "
                      f"{f['fit_percent']:7.2f} {f['rmse']:9.4f} {f['max_abs_error']:9.4f} "
                      f"{f['vaf_percent']:7.2f} {f['one_step_fit_percent']:8.2f}")
+        per_state = f.get('output_fit_percent', [])
+        if len(per_state) > 1:
+            lines.append('    fit % per state: ' + ', '.join(
+                f'{name} {fit:.2f}' for name, fit in zip(model.output_names, per_state,
+                                                          strict=True)))
+    lines.extend(f'  local bank: {note}' for note in model.bank_notes)
     return '\n'.join(lines)
 
 
@@ -165,6 +203,16 @@ def run(args) -> int:
         raise IdentificationError(f'{spec_file}: no spec {args.spec!r}; known: {sorted(specs)}')
     spec = specs[args.spec]
     fields = _fields(spec, args.field)
+    if args.work_dir is not None and not args.work_dir.is_dir():
+        raise UsageError(f'--work-dir {args.work_dir} ' + (
+            'is not a folder' if args.work_dir.exists() else 'does not exist'))
+    if args.dt == 'auto':
+        spacing = sample_spacing(args.bags[0], fields, args.time_source)
+        args.dt = round(max(spacing.values()), 9)
+        print(f'sample time {args.dt:g} s (--dt auto: the slowest channel of {args.bags[0]}, '
+              + ', '.join(f'{c} {step:.4g} s' for c, step in spacing.items()) + ')')
+    if args.dt is not None:
+        spec = dataclasses.replace(spec, dt_s=args.dt)
     progress = None if args.no_progress else ProgressBar(sys.stderr)
     with SegmentStore(args.work_dir) as store:
         return _identify(args, spec, fields, progress, store)
@@ -189,6 +237,8 @@ def _identify(args, spec, fields, progress, store) -> int:
         model = fit_model(spec, train, held_out, provenance=provenance,
                           model_id=args.output.stem)
     print(_table(model))
+    for note in model.provenance.get('dropped_segments', []):
+        print(f'  dropped: {note}')
     for warning in model.provenance.get('warnings', []):
         print(f'  warning: {warning}')
     if args.min_fit is not None:
@@ -207,13 +257,20 @@ def _identify(args, spec, fields, progress, store) -> int:
 
 def main(argv=None) -> int:
     """Entry point of mrfdct-identify."""
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except UsageError as exc:
+        print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
+        return 2
     try:
         with warnings.catch_warnings():
             # a bag read from its intact records only: one line saying what was lost
             warnings.showwarning = _show_salvage_warning
             warnings.simplefilter('always', BagSalvageWarning)
             return run(args)
+    except UsageError as exc:
+        print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
+        return 2
     except (IdentificationError, BagError, FileNotFoundError) as exc:
         print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
         return 1

@@ -94,6 +94,13 @@ def feature_offset(spec: ModelSpec, dt_s: float) -> int:
     return savgol_window(spec.derivative.window_s, dt_s, spec.derivative.polyorder) - 1
 
 
+def min_segment_samples(spec: ModelSpec, dt_s: float) -> int:
+    """Shortest segment that gives one snapshot pair (and fits the derivative window)."""
+    window = savgol_window(spec.derivative.window_s, dt_s, spec.derivative.polyorder) \
+        if max(max(i.derivatives) for i in spec.inputs) > 0 else 1
+    return max(window, feature_offset(spec, dt_s) + lags(spec) + 2)
+
+
 def pair_count(spec: ModelSpec, segment) -> int:
     """Snapshot pairs a segment of this length gives."""
     return max(len(segment) - feature_offset(spec, segment.dt_s) - 1 - lags(spec), 0)

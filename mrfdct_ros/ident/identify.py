@@ -15,7 +15,12 @@ from mrfdct_ros.ident.metrics import RunningMoments
 from mrfdct_ros.ident.model import LinearModel, assemble_state_space
 from mrfdct_ros.ident.spec import ModelSpec
 
-__all__ = ['fit_model', 'inverse_spec']
+__all__ = ['NOISE_ONLY_RATIO', 'fit_model', 'inverse_spec']
+
+# An input whose spread is below this many times its sample-to-sample noise carries no
+# excitation (white noise: 1); the excitation current of the shipped experiments is about 24
+# at 1 kHz, the measured torque about 55.
+NOISE_ONLY_RATIO = 3.0
 
 def inverse_spec(forward: ModelSpec, name: str | None = None) -> ModelSpec:
     """The inverse of a forward spec: states = the input channels, inputs = the states.
@@ -68,6 +73,19 @@ def _check_segments(spec: ModelSpec, segments: list, role: str) -> None:
                 f"spec's dt_s {spec.dt_s} s")
 
 
+def _usable(spec: ModelSpec, segments) -> tuple[list, list[str]]:
+    """The segments long enough to use, and a note for each one dropped."""
+    kept, dropped = [], []
+    for segment in segments:
+        need = feat.min_segment_samples(spec, segment.dt_s)
+        if len(segment) >= need:
+            kept.append(segment)
+        else:
+            dropped.append(f'segment {segment.name}: {len(segment)} samples, fewer than the '
+                           f'{need} one needs (derivative window and lags)')
+    return kept, dropped
+
+
 class _Regression:
     """What the fit needs from the training data, gathered block by block.
 
@@ -84,6 +102,12 @@ class _Regression:
         self.snapshots: list[tuple[np.ndarray, ...]] = []
         q = self.sizes[1]
         self.low, self.high, self.first = np.full(q, np.inf), np.full(q, -np.inf), None
+        # each input's own values and sample-to-sample steps, for the noise check
+        names = feat.feature_names(spec)
+        self.raw_rows = {i.channel: names.index(i.channel) for i in spec.inputs
+                         if i.channel in names}
+        self.values = RunningMoments(len(self.raw_rows))
+        self.steps = RunningMoments(len(self.raw_rows))
 
     def add(self, features: feat.Features) -> None:
         if features.f.shape[1]:
@@ -91,6 +115,9 @@ class _Regression:
             self.high = np.maximum(self.high, features.f.max(axis=1))
             if self.first is None:
                 self.first = features.f[:, 0].copy()
+            raw = features.f[list(self.raw_rows.values())]
+            self.values.add(raw)
+            self.steps.add(np.diff(raw, axis=1))
         x, xp, u = feat.snapshot_matrices(features, self.spec)
         regime = features.regime[feat.pair_indices(features, self.spec)]
         if self.spec.solver != 'streaming':
@@ -112,6 +139,18 @@ class _Regression:
                     f'model spec {self.spec.name!r}: input {name!r} never varies in the '
                     f'training data (constant {self.first[j]:.6g}); DMDc cannot identify '
                     'its effect')
+        if self.values.count < 2 or self.steps.count < 2:
+            return
+        # White noise has a spread of 1 / sqrt(2) of its steps; a signal that excites the
+        # system moves slowly against the sample rate, far more than its steps.
+        spread, noise = np.sqrt(self.values.variance), np.sqrt(self.steps.variance / 2)
+        for (channel, _), s_j, n_j in zip(self.raw_rows.items(), spread, noise, strict=True):
+            if n_j > 0 and s_j < NOISE_ONLY_RATIO * n_j:
+                raise IdentificationError(
+                    f'model spec {self.spec.name!r}: input {channel!r} is only noise in the '
+                    f'training data: its spread (std {s_j:.3g}) is {s_j / n_j:.2f} times its '
+                    f'sample-to-sample noise ({n_j:.3g}), below {NOISE_ONLY_RATIO:g}; drop it '
+                    'from the spec or record data that excites it')
 
     def solve(self, regime: int | None):
         """(DmdcResult, pairs used) for one regime, or for all the data."""
@@ -148,6 +187,14 @@ def fit_model(spec: ModelSpec, train: list, validate: list = (),
         raise IdentificationError(f'model spec {spec.name!r}: no training segments')
     _check_segments(spec, train, 'training')
     _check_segments(spec, validate, 'validation')
+    train, dropped = _usable(spec, train)
+    validate, dropped_validation = _usable(spec, validate)
+    dropped += dropped_validation
+    if not train:
+        raise IdentificationError(f'model spec {spec.name!r}: every training segment is too '
+                                  f'short: {"; ".join(dropped)}')
+    if dropped:
+        provenance = {**(provenance or {}), 'dropped_segments': dropped}
     spec = _fill_lifted_scales(spec, train, block_pairs)
     n_regressors = len(feat.state_names(spec)) + len(feat.feature_names(spec))
     needed = spec.min_samples_per_regressor * n_regressors

@@ -55,6 +55,7 @@ class FitAccumulator:
         self.measured: RunningMoments | None = None
         self.error: RunningMoments | None = None
         self.sum_squares = 0.0
+        self.output_sum_squares: np.ndarray | None = None
         self.max_abs_error = 0.0
 
     def add(self, y: np.ndarray, y_hat: np.ndarray) -> None:
@@ -66,6 +67,9 @@ class FitAccumulator:
         self.measured.add(y)
         self.error.add(error)
         self.sum_squares += float(np.sum(error**2))
+        rows = np.sum(error**2, axis=1)
+        self.output_sum_squares = rows if self.output_sum_squares is None else \
+            self.output_sum_squares + rows
         if error.size:
             self.max_abs_error = max(self.max_abs_error, float(np.max(np.abs(error))))
 
@@ -77,8 +81,17 @@ class FitAccumulator:
             return float('nan')
         return float(100.0 * (1.0 - np.sqrt(self.sum_squares / spread)))
 
+    @property
+    def output_fit_percent(self) -> list[float]:
+        """fit_percent of each output (row) on its own."""
+        if self.measured is None:
+            return []
+        with np.errstate(divide='ignore', invalid='ignore'):
+            fits = 100.0 * (1.0 - np.sqrt(self.output_sum_squares / self.measured.m2))
+        return [float(f) if np.isfinite(f) else float('nan') for f in fits]
+
     def result(self) -> dict[str, float]:
-        """samples, fit_percent, rmse, max_abs_error, vaf_percent."""
+        """samples, fit_percent, rmse, max_abs_error, vaf_percent, output_fit_percent."""
         count = self.measured.count if self.measured else 0
         values = count * (len(self.measured.mean) if self.measured else 0)
         variance = self.measured.pooled_variance if count else 0.0
@@ -89,6 +102,7 @@ class FitAccumulator:
             'max_abs_error': self.max_abs_error,
             'vaf_percent': (float(100.0 * (1.0 - self.error.pooled_variance / variance))
                             if variance else float('nan')),
+            'output_fit_percent': self.output_fit_percent,
         }
 
 

@@ -16,10 +16,13 @@ from mrfdct_ros.plant import BenchPlant
 CLI = Path(sys.prefix) / 'bin' / 'mrfdct-identify'
 
 
-def bench_bag(path, current, seed):
+def bench_bag(path, current, seed, every=1, skip=()):
+    """The simulated bench at 1 kHz, every `every`-th sample recorded, none in skip ranges."""
     trace = BenchPlant(seed=seed).simulate(np.c_[current, np.zeros_like(current)])
     with BagWriter(path) as bag:
-        for k in range(len(current)):
+        for k in range(0, len(current), every):
+            if any(lo <= k < hi for lo, hi in skip):
+                continue
             ns = 10**9 + k * 10**6
             msg = measurement(k, ns * 1e-9, trace.measured_current_a[k, 0],
                               trace.measured_torque_nm[k], trace.measured_current_a[k, 1])
@@ -52,6 +55,8 @@ def test_identifies_from_bags_and_writes_model_and_plot(bags, tmp_path):
     assert held_out and held_out[0]['fit_percent'] > 85.0
     assert model.provenance['source_bags'][0].endswith('gear1_excitation')
     assert (tmp_path / 'fit.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert model.bank_notes and all(f'  local bank: {note}' in result.stdout.splitlines()
+                                    for note in model.bank_notes)
     assert sorted(p.name for p in tmp_path.iterdir()) == ['fit.png', 'gear1.yaml']
 
 
@@ -119,3 +124,114 @@ def bags_for_cleanup(root):
     path = root / 'excitation'
     bench_bag(path, excitation_current(10.0, seed=4), seed=4)
     return path
+
+
+@pytest.mark.parametrize(('args', 'message'), [
+    (['--field', 'nonsense=/bench/measurement:x'],
+     "--field nonsense=/bench/measurement:x: expected CHANNEL=/topic:field with CHANNEL one of "
+     "the spec's channels output_torque_nm, clutch1_current_a"),
+    (['--work-dir', 'MISSING'], '--work-dir MISSING does not exist'),
+    (['--dt', 'soon'], "argument --dt: 'soon' is not a number of seconds or 'auto' (see --help)"),
+    (['--dt', '-1'], 'argument --dt: -1 s must be positive and finite (see --help)'),
+    (['--no-such-option'], 'unrecognized arguments: --no-such-option (see --help)'),
+])
+def test_bad_usage_exits_2_with_one_line_and_writes_nothing(bags, tmp_path, args, message):
+    args = [a.replace('MISSING', str(tmp_path / 'missing')) for a in args]
+    message = message.replace('MISSING', str(tmp_path / 'missing'))
+    result = run(bags / 'gear1_excitation', '--spec', 'gear1_forward_best', *args,
+                 '-o', tmp_path / 'model.yaml')
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().splitlines() == [f'mrfdct-identify: error: {message}']
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope='module')
+def slow_bags(tmp_path_factory):
+    """The bench recorded at 10 Hz and at 100 Hz (every 100th and 10th sample)."""
+    root = tmp_path_factory.mktemp('slow')
+    current = excitation_current(60.0, seed=3)
+    bench_bag(root / 'at_10_hz', current, seed=3, every=100)
+    bench_bag(root / 'at_100_hz', current, seed=3, every=10)
+    return root
+
+
+def test_a_slow_topic_is_refused_with_its_rate_and_what_to_change(slow_bags, tmp_path):
+    result = run(slow_bags / 'at_10_hz', '--spec', 'gear1_forward_paper', '-o',
+                 tmp_path / 'model.yaml')
+    assert result.returncode == 1
+    assert result.stderr.strip().splitlines() == [
+        f'mrfdct-identify: error: {slow_bags / "at_10_hz"}: no interval where every channel has '
+        'data on the 0.001 s grid: channel output_torque_nm (/bench/measurement:'
+        'output_torque_nm) has a sample every 0.1 s (10 Hz), more than max_gap_factor 3 x dt_s '
+        'apart; use a sample time of at least 0.1 s (mrfdct-identify --dt 0.1, or --dt auto)']
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize('dt', ['auto', '0.01'])
+def test_a_slow_topic_is_identified_at_its_own_sample_time(slow_bags, tmp_path, dt):
+    out = tmp_path / 'model.yaml'
+    result = run(slow_bags / 'at_100_hz', '--spec', 'gear1_forward_paper', '--dt', dt, '-o', out)
+    assert result.returncode == 0, result.stderr
+    if dt == 'auto':
+        assert 'sample time 0.01 s (--dt auto' in result.stdout
+    model = LinearModel.load(out)
+    assert model.dt_s == pytest.approx(0.01) and model.fits[0]['fit_percent'] > 80.0
+
+
+TWO_STATES = """
+both_currents_inverse:
+  gear: 1
+  direction: inverse
+  states: [clutch1_current_a, clutch2_current_a]
+  inputs:
+    - {channel: output_torque_nm, derivatives: [0, 1]}
+"""
+
+
+def test_a_two_state_model_prints_a_fit_per_state(bags, tmp_path):
+    spec_file = tmp_path / 'specs.yaml'
+    spec_file.write_text(TWO_STATES)
+    out = tmp_path / 'model.yaml'
+    result = run(bags / 'gear1_excitation', '--spec', 'both_currents_inverse', '--spec-file',
+                 spec_file, '-o', out)
+    assert result.returncode == 0, result.stderr
+    (fit,) = LinearModel.load(out).fits
+    first, second = fit['output_fit_percent']
+    assert f'    fit % per state: clutch1_current_a {first:.2f}, clutch2_current_a ' \
+        f'{second:.2f}' in result.stdout.splitlines()
+
+
+def test_a_short_island_between_dropouts_is_dropped_and_reported(tmp_path):
+    """40 s at 1 kHz with a 10-sample island between two dropouts."""
+    bag = tmp_path / 'island'
+    bench_bag(bag, excitation_current(40.0, seed=5), seed=5,
+              skip=[(20_000, 20_100), (20_110, 20_200)])
+    out = tmp_path / 'model.yaml'
+    result = run(bag, '--spec', 'gear1_forward_paper', '-o', out)
+    assert result.returncode == 0, result.stderr
+    note = ('segment island#1: 10 samples, fewer than the 25 one needs (derivative window and '
+            'lags)')
+    assert f'  dropped: {note}' in result.stdout.splitlines()
+    model = LinearModel.load(out)
+    assert model.provenance['dropped_segments'] == [note]
+    assert [f['segment'] for f in model.fits] == ['island#0', 'island#2']
+
+
+def test_an_idle_clutch_current_as_input_is_refused(bags, tmp_path):
+    """Clutch 2 is idle in this bag: its measured current is sensor noise around zero."""
+    spec_file = tmp_path / 'specs.yaml'
+    spec_file.write_text("""
+both_currents_forward:
+  gear: 1
+  direction: forward
+  states: [output_torque_nm]
+  inputs:
+    - {channel: clutch1_current_a, derivatives: [0, 1, 2]}
+    - {channel: clutch2_current_a, derivatives: [0]}
+""")
+    result = run(bags / 'gear1_excitation', '--spec', 'both_currents_forward', '--spec-file',
+                 spec_file, '-o', tmp_path / 'model.yaml')
+    assert result.returncode == 1
+    (line,) = result.stderr.strip().splitlines()
+    assert "input 'clutch2_current_a' is only noise in the training data" in line
+    assert not (tmp_path / 'model.yaml').exists()

@@ -122,6 +122,23 @@ def test_standard_types_through_field_mapping(tmp_path):
     assert np.allclose(series['y'][1], 2 * series['u'][1])
 
 
+@pytest.mark.parametrize('spelling', ['synthetic', '/synthetic'])
+def test_topics_are_found_with_or_without_their_leading_slash(tmp_path, spelling):
+    """rosbag2_cpp's Writer records a topic given as 'synthetic' under that very name."""
+    with BagWriter(tmp_path / 'cpp_style') as bag:
+        for k in range(200):
+            bag.write('synthetic', 'std_msgs/msg/Float64', 10**9 + k * 10**6,
+                      T['std_msgs/msg/Float64'](data=k * 0.5))
+            bag.write('/slashed', 'std_msgs/msg/Float64', 10**9 + k * 10**6,
+                      T['std_msgs/msg/Float64'](data=-k * 0.5))
+    series = read_series(tmp_path / 'cpp_style', {'x': f'{spelling}:data',
+                                                  'y': 'slashed:data'}, 'log')
+    assert np.array_equal(series['x'][1], np.arange(200) * 0.5)
+    assert np.array_equal(series['y'][1], -np.arange(200) * 0.5)
+    with pytest.raises(BagError, match=r"no topic /other .*topics: \['/slashed', 'synthetic'\]"):
+        read_series(tmp_path / 'cpp_style', {'x': '/other:data'}, 'log')
+
+
 @pytest.mark.parametrize(('fields', 'time_source', 'message'), [
     ({'x': '/nope:data'}, 'header',
      r"no topic /nope \(channel x\); topics: \['/bench/measurement'\]"),

@@ -7,11 +7,11 @@ import pytest
 from helpers.models import excitation_segment, inverse_models
 
 from mrfdct_ros.control import ControllerConfig, TorqueControlCore, check_inverse_model
-from mrfdct_ros.control.torque_control import Reference
 from mrfdct_ros.control import references as refs
 from mrfdct_ros.control.closed_loop import run_closed_loop
 from mrfdct_ros.control.scheduler import ScenarioError, ShiftScheduler, load_scenarios
 from mrfdct_ros.control.shift import ShiftMonitor, profile, split
+from mrfdct_ros.control.torque_control import Reference
 from mrfdct_ros.ident import Segment, fit_model
 from mrfdct_ros.ident.features import compute_features, features_at
 from mrfdct_ros.ident.spec import load_specs

@@ -119,6 +119,9 @@ def test_accumulated_metrics_equal_the_formulas():
                                                    rel=1e-12)
     assert np.allclose(moments.mean, y.mean(axis=1), rtol=1e-13)
     assert np.allclose(moments.variance, y.var(axis=1), rtol=1e-12)
+    for row in range(2):  # each state's fit on its own (the CLI prints one per state)
+        alone = 100 * (1 - np.linalg.norm(error[row]) / np.linalg.norm(y[row] - y[row].mean()))
+        assert metrics['output_fit_percent'][row] == pytest.approx(alone, rel=1e-12)
 
 
 def stored_linear_data(store, n, chunk=100_000):

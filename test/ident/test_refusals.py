@@ -21,6 +21,39 @@ def test_too_few_samples_for_the_structure():
         fit_model(ModelSpec(**SPEC), [excitation(40)])
 
 
+def test_a_segment_too_short_to_use_is_dropped_and_reported():
+    """A 10-sample island between two dropouts: dropped, the rest identifies."""
+    whole = excitation(8000)
+    first, island, last = (whole.slice(0, 4000, 'run#0'), whole.slice(4100, 4110, 'run#1'),
+                           whole.slice(4200, 8000, 'run#2'))
+    model = fit_model(ModelSpec(**SPEC), [first, island, last])
+    assert model.provenance['dropped_segments'] == [
+        'segment run#1: 10 samples, fewer than the 25 one needs (derivative window and lags)']
+    assert [f['segment'] for f in model.fits] == ['run#0', 'run#2']
+    clean = fit_model(ModelSpec(**SPEC), [first, last])
+    assert np.array_equal(model.a, clean.a) and 'dropped_segments' not in clean.provenance
+    with pytest.raises(IdentificationError,
+                       match=r"'g1': every training segment is too short: segment run#1: 10 "):
+        fit_model(ModelSpec(**SPEC), [island])
+
+
+def test_an_input_that_is_only_noise_is_refused_with_the_figure():
+    """An idle clutch's measured current (15 mA of sensor noise) as a second input."""
+    segment = excitation()
+    rng = np.random.default_rng(7)
+    segment.channels['idle_a'] = 0.015 * rng.standard_normal(len(segment))
+    spec = dict(SPEC, inputs=SPEC['inputs'] + [{'channel': 'idle_a'}])
+    with pytest.raises(IdentificationError,
+                       match=r"input 'idle_a' is only noise in the training data: its spread "
+                             r'\(std 0\.01[45]\d*\) is 1\.\d\d times its sample-to-sample noise '
+                             r'\(0\.01[45]\d*\), below 3'):
+        fit_model(ModelSpec(**spec), [segment])
+    # the same noise on a slow excitation of that input: accepted
+    t = np.arange(len(segment)) * DT
+    segment.channels['idle_a'] += 0.3 * np.sin(2 * np.pi * 1.7 * t)
+    fit_model(ModelSpec(**spec), [segment])
+
+
 def test_rank_larger_than_the_data_allows():
     with pytest.raises(IdentificationError, match=r'Omega rank 7 is outside 1\.\.5'):
         fit_model(ModelSpec(**SPEC, solver='svd', rank_omega=7), [excitation()])
