@@ -6,10 +6,17 @@ import os
 import signal
 import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import rclpy
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -19,8 +26,8 @@ from rclpy.signals import SignalHandlerOptions
 from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
-           'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node', 'run_nodes',
-           'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
+           'Range', 'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node',
+           'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -51,12 +58,30 @@ _TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEG
           float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
 
+@dataclass(frozen=True)
+class Range:
+    """Closed range of a numeric parameter, shown by `ros2 param describe` (ints: step 1)."""
+
+    low: float
+    high: float
+
+    def descriptor_fields(self, kind: int) -> dict:
+        """The ParameterDescriptor fields for a parameter of this type."""
+        if kind == ParameterType.PARAMETER_INTEGER:
+            return {'integer_range': [IntegerRange(from_value=int(self.low),
+                                                   to_value=int(self.high), step=1)]}
+        if kind == ParameterType.PARAMETER_DOUBLE:
+            return {'floating_point_range': [FloatingPointRange(
+                from_value=float(self.low), to_value=float(self.high), step=0.0)]}
+        return {}
+
+
 # Every node's optional real-time set-up of its loop threads (applied by run_nodes).
 SCHEDULING_SPECS = {
     'realtime_priority': (0, 'SCHED_FIFO priority 1..98 of the loop threads (the executor; '
                           "the driver's udp receive thread); 0: the normal scheduler. Needs "
                           'CAP_SYS_NICE or an rtprio limit (ulimit -r); without it the node '
-                          'warns and runs normally', True),
+                          'warns and runs normally', True, Range(0, 98)),
     'cpu_affinity': ('', 'CPUs of the loop threads, a string: "1" or "0,1" (on the command '
                      'line quoted, -p cpu_affinity:="\'1\'"); empty: any', True),
 }
@@ -111,7 +136,10 @@ def apply_scheduling(node: Node) -> None:
 
 def declare_parameters(node: Node, specs: dict[str, tuple],
                        validate: Callable[[dict], str | None]) -> None:
-    """Declare parameters {name: (default, description[, read_only])} and a validating callback.
+    """Declare parameters {name: (default, description[, read_only][, Range])} and a callback.
+
+    A Range goes into the descriptor (rclpy refuses values outside it, naming the parameter,
+    and `ros2 param describe` shows it); validate still checks everything else.
 
     validate receives every parameter value as it would be after the change and returns an
     error text (rejecting the change) or None. A set of a wrong type or of an unknown name is
@@ -126,7 +154,8 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
     types = {}
     for name, spec in specs.items():
         default, description = spec[0], spec[1]
-        read_only = len(spec) > 2 and spec[2]
+        read_only = any(extra is True for extra in spec[2:])
+        ranges = [extra for extra in spec[2:] if isinstance(extra, Range)]
         types[name] = _TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY)
         if node.has_parameter(name):
             # declared ahead by the node because other defaults depend on it (the plant's
@@ -134,9 +163,13 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
             continue
         # Types are checked in on_set below, so that a refusal names the parameter (rclpy's
         # own check does not); dynamic typing only turns rclpy's check off.
-        node.declare_parameter(name, default, ParameterDescriptor(
+        descriptor = ParameterDescriptor(
             name=name, type=types[name], description=description, dynamic_typing=True,
-            read_only=bool(read_only)))
+            read_only=bool(read_only),
+            **(ranges[0].descriptor_fields(types[name]) if ranges else {}))
+        if ranges:  # rclpy would refuse a start-up value outside it with an exception
+            _check_start_value(node, name, ranges[0])
+        node.declare_parameter(name, default, descriptor)
 
     def on_set(parameters):
         proposed = {name: node.get_parameter(name).value for name in specs}
@@ -157,6 +190,15 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
     initial_error = check({name: node.get_parameter(name).value for name in specs})
     if initial_error:
         raise ValueError(f'{node.get_name()}: invalid parameters: {initial_error}')
+
+
+def _check_start_value(node: Node, name: str, limits: Range) -> None:
+    override = getattr(node, '_parameter_overrides', {}).get(name)  # params file, -p
+    value = getattr(override, 'value', None)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and \
+            not limits.low <= value <= limits.high:
+        raise ValueError(f'{node.get_name()}: invalid parameters: {name}: must be within '
+                         f'{limits.low}..{limits.high}, got {value}')
 
 
 _TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'a bool', ParameterType.PARAMETER_INTEGER:

@@ -42,6 +42,7 @@ from mrfdct_ros.ident.spec import load_specs
 from mrfdct_ros.ident.store import SegmentStore
 from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
+    Range,
     declare_parameters,
     parameter_values,
     run_node,
@@ -67,16 +68,19 @@ def _parameter_specs() -> dict[str, tuple]:
     return {
         'model_directory': ('models', 'where accepted models are written'),
         'spec_file': ('', 'named model specs; empty: share/mrfdct_ros/config/model_specs.yaml'),
-        'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %'),
+        'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %',
+                            Range(0.0, 100.0)),
         'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
         'capture_compression': ('zstd', "MCAP chunk compression of captures: 'zstd' or 'none'"),
         'capture_flush_period_s': (0.5, 'a capture closes its open chunk and hands it to the '
                                    'operating system at least this often, so a killed node '
-                                   'loses at most this much (0.05..1), s', True),
+                                   'loses at most this much (0.05..1), s', True,
+                                   Range(0.05, 1.0)),
         'work_directory': ('', 'folder for resampled data while identifying (8 bytes per '
                                'sample and channel, removed after); empty: system temp'),
         'diagnostics_period_s': (1.0, 'period of /diagnostics (the running capture and its '
-                                 'messages per topic), 0.05..60 s', True),
+                                 'messages per topic), 0.05..60 s', True,
+                                 Range(0.05, 60.0)),
     }
 
 

@@ -34,6 +34,7 @@ from mrfdct_ros.nodes.common import (
     LATCHED_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
+    Range,
     apply_scheduling,
     declare_parameters,
     parameter_values,
@@ -59,17 +60,19 @@ _GAIN_RANGE = (1e-3, 1e3)
 _SAFETY_TOPICS = ('current_command', 'emergency_stop', 'gear_state')
 _UDP = {
     'bench_address': ('127.0.0.1', 'bench controller IP address (udp backend)', True),
-    'bench_port': (5600, 'bench controller UDP port (udp backend)', True),
+    'bench_port': (5600, 'bench controller UDP port (udp backend)', True, Range(0, 65535)),
     'local_address': ('127.0.0.1', 'local address to bind (udp backend)', True),
-    'local_port': (0, 'local UDP port, 0 = any (udp backend)', True),
+    'local_port': (0, 'local UDP port, 0 = any (udp backend)', True, Range(0, 65535)),
     'command_rate_hz': (1000.0, 'udp: the bench loop rate; at most max_datagrams_per_tick '
                         'datagrams are read per period, Hz', True),
     'keepalive_period_s': (0.005, 'udp: commands go out as they arrive; when none has for '
                            'this long, the current output (the last command through the '
                            'limits, or the ramp to zero) is sent again; 0.0005..0.05 (within '
-                           "the bench controller's own watchdog), s", True),
+                           "the bench controller's own watchdog), s", True,
+                           Range(0.0005, 0.05)),
     'max_datagrams_per_tick': (32, 'udp: most datagrams read per command period; the rest '
-                               'wait (a flood cannot starve the commands)', True),
+                               'wait (a flood cannot starve the commands)', True,
+                               Range(1, 10000)),
 }
 
 
@@ -82,7 +85,7 @@ def _parameter_specs() -> dict[str, tuple]:
              'command_index_window': (
                  1000, 'a command must carry the sample_index of one of the latest this many '
                  'measurements (or the next one); others come from a source that does not '
-                 'close the loop and are refused, samples', True),
+                 'close the loop and are refused, samples', True, Range(1, 10**7)),
              'sim_feedback_timeout_s': (
                  1.5, 'sim: wall time without a plant sample (a lockstep plant offers a '
                  'waiting step again every 0.5 s) after which a feedback fault latches, while '

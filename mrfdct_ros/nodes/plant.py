@@ -36,6 +36,7 @@ from mrfdct_ros.nodes.common import (
     NEWEST_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
+    Range,
     declare_parameters,
     parameter_values,
     run_node,
@@ -77,7 +78,7 @@ def _parameter_specs(profile: PlantProfile) -> dict[str, tuple]:
         'command_timeout_s': (0.05, 'realtime: the bench controller rule of '
                               'docs/udp_protocol.md: no coil_drive command for this long '
                               '(wall) drives the coils to zero, s'),
-        'seed': (0, 'seed of every random draw (sensor noise), 0..2^32-1'),
+        'seed': (0, 'seed of every random draw (sensor noise), 0..2^32-1', Range(0, 2**32 - 1)),
         'publish_truth': (True, 'publish the ground-truth topic every step', True),
         'max_catch_up_steps': (50, 'realtime: most samples published in one timer tick'),
         'lockstep_hold_at_index': (-1, 'lockstep: do not advance past this step (-1: never). '

@@ -566,7 +566,15 @@ def test_a_bad_seed_is_refused_and_plant_services_keep_the_node_running(graph):
     request = SetParameters.Request(parameters=[Parameter(name='seed', value=ParameterValue(
         type=ParameterType.PARAMETER_INTEGER, integer_value=-1))])
     result = g.call(client, request).results[0]
-    assert not result.successful and 'seed: must be within 0..2^32-1, got -1' in result.reason
+    # the descriptor's range refuses it first (rclpy), naming the parameter
+    assert not result.successful and result.reason == \
+        'Parameter seed out of range. Min: 0, Max: 4294967295, value: -1'
+    from rcl_interfaces.srv import DescribeParameters
+    described = g.call(g.node.create_client(DescribeParameters,
+                                            '/bench/plant/describe_parameters'),
+                       DescribeParameters.Request(names=['seed'])).descriptors[0]
+    assert (described.integer_range[0].from_value, described.integer_range[0].to_value) == \
+        (0, 2**32 - 1)
     for service in ('reset', 'reload'):
         response = g.call(g.node.create_client(Trigger, f'/bench/plant/{service}'),
                           Trigger.Request())
@@ -603,6 +611,9 @@ def test_invalid_parameter_is_refused_with_its_name(graph):
     ('driver', {'backend': 'can'}, "backend: 'can' is not 'sim' or 'udp'"),
     ('plant', {'physics.coil_inductance_h': 0.0},
      'physics.coil_inductance_h: must be positive'),
+    ('plant', {'seed': -1}, 'seed: must be within 0..4294967295, got -1'),
+    ('driver', {'backend': 'udp', 'keepalive_period_s': 1.0},
+     'keepalive_period_s: must be within 0.0005..0.05, got 1.0'),
 ])
 def test_invalid_start_parameters_exit_with_one_clear_line(ros_env, tmp_path, executable,
                                                            params, message):
@@ -615,6 +626,25 @@ def test_invalid_start_parameters_exit_with_one_clear_line(ros_env, tmp_path, ex
     assert result.returncode == 2
     assert message in result.stdout
     assert 'Traceback' not in result.stdout + result.stderr
+
+
+def test_ros2_param_describe_shows_the_ranges(graph):
+    """The real `ros2 param describe`: ranges live in the descriptors, not only in checks."""
+    import subprocess
+
+    from helpers.ros2_cli import ros2
+
+    command = ros2()
+    g = graph()
+    assert g.spin_until(lambda: '/bench/driver' in ['/bench/' + n for n in
+                                                   g.node.get_node_names()], 30), g.logs()
+    result = subprocess.run([command, 'param', 'describe', '--no-daemon', '--timeout', '20',
+                             '/bench/driver',
+                             'command_index_window', 'realtime_priority'], env=g.env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'Min value: 1\n    Max value: 10000000' in result.stdout, result.stdout
+    assert 'Min value: 0\n    Max value: 98' in result.stdout, result.stdout
 
 
 def set_plant_hold(g, index):

@@ -58,4 +58,4 @@ def test_an_impossible_priority_is_refused_in_one_line(ros_env, tmp_path):
                           env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert done.stdout.strip().splitlines() == [
-        'error: driver: invalid parameters: realtime_priority: must be 0..98, got 99']
+        'error: driver: invalid parameters: realtime_priority: must be within 0..98, got 99']
