@@ -37,6 +37,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GearState.msg"
   "msg/ModelFit.msg"
   "msg/PlantTruth.msg"
+  "msg/ShiftResult.msg"
   "msg/StateSpaceModel.msg"
   "msg/TorqueReference.msg"
   "srv/StartCapture.srv"

@@ -12,7 +12,13 @@ import numpy as np
 import rclpy
 import yaml
 from mrfdct_interfaces.action import Identify, Shift
-from mrfdct_interfaces.msg import BenchMeasurement, ClutchCurrents, GearState, TorqueReference
+from mrfdct_interfaces.msg import (
+    BenchMeasurement,
+    ClutchCurrents,
+    GearState,
+    ShiftResult,
+    TorqueReference,
+)
 from mrfdct_interfaces.srv import StartCapture, StartScenario, StopCapture
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -30,6 +36,8 @@ __all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError']
 
 # A run is held this many samples after its last one: the bag and the window end past it.
 RUN_TAIL_SAMPLES = 20
+# a service client not matched after this long is made again (see BenchClient.call)
+SERVICE_RETRY_S = 10.0
 
 _PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
                     int: ('integer_value', ParameterType.PARAMETER_INTEGER),
@@ -68,7 +76,7 @@ class BenchClient:
         node.create_subscription(GearState, f'{self.ns}/gear_state', self._on_gear, LATCHED_QOS)
         node.create_subscription(ClutchCurrents, f'{self.ns}/current_command', self._on_command,
                                  RECORD_QOS)
-        node.create_subscription(Shift.Result, f'{self.ns}/shift_results',
+        node.create_subscription(ShiftResult, f'{self.ns}/shift_results',
                                  self.shift_results.append, 50)
         self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
         self.shift_client = ActionClient(node, Shift, f'{self.ns}/shift')
@@ -142,7 +150,22 @@ class BenchClient:
         client = self._clients.get(name)
         if client is None:
             client = self._clients[name] = self.node.create_client(srv_type, name)
-        self.spin_until(client.service_is_ready, timeout_s, f'service {name}')
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.spin_until(client.service_is_ready, min(SERVICE_RETRY_S, timeout_s),
+                                f'service {name}')
+                break
+            except DemoError:
+                if time.monotonic() + SERVICE_RETRY_S > deadline:
+                    raise DemoError(f'timed out after {timeout_s:.0f} s waiting for service '
+                                    f'{name}') from None
+            # A loaded fresh-clone run once waited 30 s for a plant service that was up;
+            # new endpoints are discovered afresh.
+            print(f'service {name} not found for {SERVICE_RETRY_S:.0f} s: asking again '
+                  'with a new client', flush=True)
+            self.node.destroy_client(client)
+            client = self._clients[name] = self.node.create_client(srv_type, name)
         return self._future(client.call_async(request), timeout_s, f'service {name}')
 
     # --- the nodes' interfaces -----------------------------------------------------------

@@ -4,7 +4,7 @@ A thread blocks on the socket and hands every datagram to a callback at once, so
 sample does not wait for a timer tick before it is published. Commands are sent by the caller
 whenever it has one. At most max_per_period datagrams are read per period: a flood then
 waits in the socket buffer (the kernel drops what does not fit) instead of taking the CPU the
-command path needs.
+command path needs (a token bucket: the bound holds however late the thread runs).
 """
 
 from __future__ import annotations
@@ -67,13 +67,23 @@ class UdpLink:
 
     def _receive(self) -> None:
         self.on_thread_start()
+        # A token bucket: at most max_per_period datagrams per period on average, and never
+        # more than one period's worth at once, however late this thread was scheduled (a
+        # per-batch limit let a thread that was late on a loaded machine read on unbounded).
+        rate = self.max_per_period / self.period_s
+        tokens, refilled = float(self.max_per_period), time.monotonic()
         while not self._stop.is_set():
             # the timeout only bounds how long close() waits
             readable, _, _ = select.select([self.sock], [], [], 0.1)
             if not readable:
                 continue
-            started = time.monotonic()
-            for _ in range(self.max_per_period):
+            now = time.monotonic()
+            tokens = min(float(self.max_per_period), tokens + (now - refilled) * rate)
+            refilled = now
+            if tokens < 1.0:
+                time.sleep((1.0 - tokens) / rate)
+                continue
+            for _ in range(int(tokens)):
                 try:
                     data = self.sock.recv(256)
                 except BlockingIOError:
@@ -81,6 +91,5 @@ class UdpLink:
                 except OSError as exc:  # e.g. ICMP port unreachable reported on the socket
                     self.on_error(exc)
                     break
+                tokens -= 1.0
                 self.on_datagram(data)
-            else:  # a full period's worth read: the rest waits for the next period
-                time.sleep(max(0.0, started + self.period_s - time.monotonic()))

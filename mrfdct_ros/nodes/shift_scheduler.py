@@ -3,7 +3,7 @@
 Subscribes measurement (BenchMeasurement); publishes torque_reference (TorqueReference for
 step k + 1 on measurement k, with analytic derivatives and per-clutch shares) and gear_state
 (GearState, transient-local; shift_active tells the driver an overlap is legitimate) and
-shift_results (Shift.Result, reliable: the figures of every finished shift, from a goal or a
+shift_results (ShiftResult, reliable: the figures of every finished shift, from a goal or a
 scenario). Serves
 the Shift action (shift), start_scenario (StartScenario) and stop_scenario (Trigger). The
 logic is mrfdct_ros.control.scheduler.ShiftScheduler.
@@ -12,7 +12,7 @@ logic is mrfdct_ros.control.scheduler.ShiftScheduler.
 from __future__ import annotations
 
 from mrfdct_interfaces.action import Shift
-from mrfdct_interfaces.msg import BenchMeasurement, GearState, TorqueReference
+from mrfdct_interfaces.msg import BenchMeasurement, GearState, ShiftResult, TorqueReference
 from mrfdct_interfaces.srv import StartScenario
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
@@ -107,7 +107,7 @@ class ShiftSchedulerNode(Node):
         self.reference_pub = self.create_publisher(TorqueReference, 'torque_reference',
                                                    RECORDED_STREAM_QOS)
         self.gear_pub = self.create_publisher(GearState, 'gear_state', LATCHED_QOS)
-        self.shift_results_pub = self.create_publisher(Shift.Result, 'shift_results', 50)
+        self.shift_results_pub = self.create_publisher(ShiftResult, 'shift_results', 50)
         self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
                                  STREAM_QOS)
         self.create_service(StartScenario, 'start_scenario', self._on_start_scenario)
@@ -167,7 +167,8 @@ class ShiftSchedulerNode(Node):
         self.sent_msgs[index] = msg
         if 'shift_done' in events:
             self.get_logger().info(f"shift done: {events['shift_done']}")
-            self.shift_results_pub.publish(_shift_result(events['shift_done']))
+            self.shift_results_pub.publish(_shift_result(events['shift_done'], ShiftResult(),
+                                                         stamp_from_seconds(t_s)))
             if self.shift_goal is not None:
                 self.shift_goal[1].set_result(events['shift_done'])
         if 'scenario_done' in events:
@@ -267,7 +268,7 @@ class ShiftSchedulerNode(Node):
         self.shift_goal = (goal_handle, future)
         figures = await future
         self.shift_goal = None
-        result = _shift_result(figures)
+        result = _shift_result(figures, Shift.Result())
         self._publish_shift_feedback_done(goal_handle, figures)
         if figures['cancelled']:
             goal_handle.canceled()
@@ -276,9 +277,10 @@ class ShiftSchedulerNode(Node):
         return result
 
 
-def _shift_result(figures: dict) -> Shift.Result:
-    """Shift.Result with the figures of a finished shift (success and message by the caller)."""
-    result = Shift.Result()
+def _shift_result(figures: dict, result, stamp=None):
+    """A Shift.Result or ShiftResult (stamped) with the figures of a finished shift."""
+    if stamp is not None:
+        result.header.stamp, result.header.frame_id = stamp, 'bench'
     for key in ('shift_time_s', 'torque_dip_nm', 'torque_overshoot_nm',
                 'torque_rate_rms_nm_s', 'torque_rate_peak_nm_s', 'slip_energy_j',
                 'torque_hole_violations', 'tie_up_violations', 'final_gear'):

@@ -8,7 +8,7 @@ import numpy as np
 
 MESSAGE_NAMES = [
     'BenchMeasurement', 'ClutchCurrents', 'ControllerState', 'GearState', 'ModelFit',
-    'PlantTruth', 'StateSpaceModel', 'TorqueReference',
+    'PlantTruth', 'ShiftResult', 'StateSpaceModel', 'TorqueReference',
 ]
 ACTION_NAMES = ['Identify', 'Shift']
 

@@ -243,9 +243,10 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
           f'{gap_ms:.1f} ms (keep-alive: 7.5 ms)')
     assert int(sent) == 150_000
     assert read > 1000
-    # The bound itself: at most 32 datagrams per 2 ms period (16 000/s). Unbounded, the
-    # driver read 61 000-75 000 of this flood (180 000/s or more).
-    assert read <= 32 * 500 * elapsed_s
+    # The bound itself: at most 32 datagrams per 2 ms period (16 000/s), and one period's
+    # worth at once. Unbounded, the driver read 61 000-75 000 of this flood (180 000/s or
+    # more); bounded per batch only, a thread running late on a loaded machine read 55 517.
+    assert read <= 32 * 500 * elapsed_s + 32
     # The bench controller zeroes its coils after 50 ms without a command: the stream must
     # never pause that long (7.5-10 ms measured, bounded or not, since the commands go out
     # from another thread).
