@@ -172,8 +172,13 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # must not start it early (1 s was seen to be too short with two CPU burners).
     g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 10.0},
               driver_params={'lockstep_command_timeout_s': 3.0, 'watchdog_timeout_s': 0.2})
-    ctl = ScriptedController(g, lambda k: (1.5, 0.0), stop_after=300)
-    assert g.spin_until(lambda: ctl.answered == 300 and ctl.truth, 60), g.logs()
+    ctl = ScriptedController(g, lambda k: (1.5, 0.0))
+    # Stop answering only once the coil really carries the current: in realtime a late
+    # start (this process's subscriptions matched before the driver heard its publisher,
+    # or a stalled DDS write) once let all of a fixed 300 answers go unheard (coil at 0 A).
+    assert g.spin_until(lambda: ctl.answered >= 300 and ctl.truth and
+                        ctl.truth[-1].clutch1_coil_current_a > 1.3, 60), g.logs()
+    ctl.stop_after = ctl.answered  # no more commands from here
     stopped = ctl.last_answered
     # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
     # of wall time the driver answers the waiting step itself; realtime: after
