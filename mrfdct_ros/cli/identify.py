@@ -259,10 +259,6 @@ def main(argv=None) -> int:
     """Entry point of mrfdct-identify."""
     try:
         args = _parser().parse_args(argv)
-    except UsageError as exc:
-        print(f'mrfdct-identify: error: {exc}', file=sys.stderr)
-        return 2
-    try:
         with warnings.catch_warnings():
             # a bag read from its intact records only: one line saying what was lost
             warnings.showwarning = _show_salvage_warning

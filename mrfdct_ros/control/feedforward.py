@@ -66,6 +66,9 @@ class InverseFeedforward:
         """The current this sample would get, without advancing the state."""
         f, _ = feat.features_at(self.model.spec,
                                 {self.channel: (torque_nm, rate_nm_s, accel_nm_s2)})
+        return self._current(f)
+
+    def _current(self, f: np.ndarray) -> float:
         return float((self.model.c @ self.state + self.model.d @ f)[0]) + self.offset_a
 
     def continue_from(self, current_a: float, share: tuple[float, float, float]) -> None:
@@ -83,7 +86,7 @@ class InverseFeedforward:
         f, regime = feat.features_at(self.model.spec,
                                      {self.channel: (torque_nm, rate_nm_s, accel_nm_s2)})
         a, b = self.model.matrices(regime)
-        current = float((self.model.c @ self.state + self.model.d @ f)[0]) + self.offset_a
+        current = self._current(f)
         self.state = a @ self.state + b @ f
         self.offset_a *= self.offset_decay
         return current

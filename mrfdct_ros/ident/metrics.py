@@ -54,8 +54,7 @@ class FitAccumulator:
         """Start empty; the number of outputs is taken from the first block."""
         self.measured: RunningMoments | None = None
         self.error: RunningMoments | None = None
-        self.sum_squares = 0.0
-        self.output_sum_squares: np.ndarray | None = None
+        self.output_sum_squares: np.ndarray | None = None  # of the error, per output
         self.max_abs_error = 0.0
 
     def add(self, y: np.ndarray, y_hat: np.ndarray) -> None:
@@ -66,12 +65,17 @@ class FitAccumulator:
         error = y - y_hat
         self.measured.add(y)
         self.error.add(error)
-        self.sum_squares += float(np.sum(error**2))
         rows = np.sum(error**2, axis=1)
         self.output_sum_squares = rows if self.output_sum_squares is None else \
             self.output_sum_squares + rows
         if error.size:
             self.max_abs_error = max(self.max_abs_error, float(np.max(np.abs(error))))
+
+    @property
+    def sum_squares(self) -> float:
+        """Squared error summed over every output and sample."""
+        return float(np.sum(self.output_sum_squares)) if self.output_sum_squares is not None \
+            else 0.0
 
     @property
     def fit_percent(self) -> float:

@@ -75,6 +75,13 @@ class Range:
                 from_value=float(self.low), to_value=float(self.high), step=0.0)]}
         return {}
 
+    def error(self, name: str, value) -> str | None:
+        """Why value is outside this range, naming the parameter; None inside."""
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and \
+                not self.low <= value <= self.high:
+            return f'{name}: must be within {self.low}..{self.high}, got {value}'
+        return None
+
 
 # Every node's optional real-time set-up of its loop threads (applied by run_nodes).
 SCHEDULING_SPECS = {
@@ -92,9 +99,6 @@ def _cpu_list(text: str) -> set[int]:
 
 
 def _scheduling_error(values: dict) -> str | None:
-    priority = values['realtime_priority']
-    if not 0 <= priority <= 98:
-        return f'realtime_priority: must be 0..98, got {priority}'
     try:
         cpus = _cpu_list(values['cpu_affinity'])
     except ValueError:
@@ -149,13 +153,20 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
     """
     specs = {**specs, **SCHEDULING_SPECS}
 
+    limits = {name: extra for name, spec in specs.items() for extra in spec[2:]
+              if isinstance(extra, Range)}
+
     def check(values: dict) -> str | None:
+        # the ranges first (an integer set on a double passes rclpy's descriptor check)
+        for name, limit in limits.items():
+            error = limit.error(name, values[name])
+            if error:
+                return error
         return validate(values) or _scheduling_error(values)
     types = {}
     for name, spec in specs.items():
         default, description = spec[0], spec[1]
         read_only = any(extra is True for extra in spec[2:])
-        ranges = [extra for extra in spec[2:] if isinstance(extra, Range)]
         types[name] = _TYPES.get(type(default), ParameterType.PARAMETER_STRING_ARRAY)
         if node.has_parameter(name):
             # declared ahead by the node because other defaults depend on it (the plant's
@@ -166,9 +177,9 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
         descriptor = ParameterDescriptor(
             name=name, type=types[name], description=description, dynamic_typing=True,
             read_only=bool(read_only),
-            **(ranges[0].descriptor_fields(types[name]) if ranges else {}))
-        if ranges:  # rclpy would refuse a start-up value outside it with an exception
-            _check_start_value(node, name, ranges[0])
+            **(limits[name].descriptor_fields(types[name]) if name in limits else {}))
+        if name in limits:  # rclpy would refuse a start-up value outside it with an exception
+            _check_start_value(node, name, limits[name])
         node.declare_parameter(name, default, descriptor)
 
     def on_set(parameters):
@@ -194,11 +205,9 @@ def declare_parameters(node: Node, specs: dict[str, tuple],
 
 def _check_start_value(node: Node, name: str, limits: Range) -> None:
     override = getattr(node, '_parameter_overrides', {}).get(name)  # params file, -p
-    value = getattr(override, 'value', None)
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and \
-            not limits.low <= value <= limits.high:
-        raise ValueError(f'{node.get_name()}: invalid parameters: {name}: must be within '
-                         f'{limits.low}..{limits.high}, got {value}')
+    error = limits.error(name, getattr(override, 'value', None))
+    if error:
+        raise ValueError(f'{node.get_name()}: invalid parameters: {error}')
 
 
 _TYPE_NAMES = {ParameterType.PARAMETER_BOOL: 'a bool', ParameterType.PARAMETER_INTEGER:

@@ -85,16 +85,8 @@ def _parameter_specs() -> dict[str, tuple]:
 
 
 def _validate(values: dict) -> str | None:
-    if not 0.0 <= values['min_fit_percent'] <= 100.0:
-        return f"min_fit_percent: {values['min_fit_percent']} is not within 0..100"
     if values['capture_compression'] not in ('zstd', 'none'):
         return f"capture_compression: {values['capture_compression']!r} is not 'zstd' or 'none'"
-    if not 0.05 <= values['capture_flush_period_s'] <= 1.0:
-        return ('capture_flush_period_s: must be within 0.05..1, got '
-                f"{values['capture_flush_period_s']}")
-    if not 0.05 <= values['diagnostics_period_s'] <= 60.0:
-        return ('diagnostics_period_s: must be within 0.05..60, got '
-                f"{values['diagnostics_period_s']}")
     if values['work_directory'] and not Path(values['work_directory']).is_dir():
         return f"work_directory: {values['work_directory']!r} is not a folder"
     return None

@@ -132,20 +132,11 @@ def _validate(values: dict) -> str | None:
     if abs(values['torque_offset_nm']) >= config.torque_limit_nm:
         return (f"torque_offset_nm: {values['torque_offset_nm']} N*m is not within "
                 f'+-torque_limit_nm ({config.torque_limit_nm} N*m)')
-    if not 1 <= values['command_index_window'] <= 10**7:
-        return f"command_index_window: must be 1..10^7, got {values['command_index_window']}"
     for key in ('lockstep_command_timeout_s', 'sim_feedback_timeout_s'):
         if not (math.isfinite(values[key]) and values[key] > 0):
             return f'{key}: must be positive and finite, got {values[key]}'
     if not values['command_rate_hz'] > 0:
         return 'command_rate_hz: must be positive'
-    if not 0.0005 <= values['keepalive_period_s'] <= 0.05:
-        return ('keepalive_period_s: must be within 0.0005..0.05, got '
-                f"{values['keepalive_period_s']}")
-    if not 1 <= values['max_datagrams_per_tick'] <= 10000:
-        return f"max_datagrams_per_tick: must be 1..10000, got {values['max_datagrams_per_tick']}"
-    if not 0 <= values['bench_port'] < 65536 or not 0 <= values['local_port'] < 65536:
-        return 'bench_port/local_port: must be 0..65535'
     return None
 
 

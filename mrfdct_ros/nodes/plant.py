@@ -108,8 +108,6 @@ def _validate(values: dict) -> str | None:
         return f"lockstep_timeout_s: must be positive, got {values['lockstep_timeout_s']}"
     if not (math.isfinite(values['command_timeout_s']) and values['command_timeout_s'] > 0):
         return f"command_timeout_s: must be positive, got {values['command_timeout_s']}"
-    if not 0 <= values['seed'] < 2**32:
-        return f"seed: must be within 0..2^32-1, got {values['seed']}"
     if values['lockstep_hold_at_index'] < -1:
         return (f"lockstep_hold_at_index: must be a step index or -1 (never), got "
                 f"{values['lockstep_hold_at_index']}")
