@@ -117,3 +117,35 @@ gear2_inverse_local:
   structure: local_bank
   bias: true
   local_bank: {schedule_channel: output_torque_nm, edges: [37.5, 52.5, 67.5], split_direction: false}
+
+# The paper's case 3, upshifts and downshifts (bags/upshift_series): both clutches carry the
+# output torque during a handover, so both currents are inputs (gear 0: spans both clutches).
+# Forward: lifted observables of both currents, as the best single-clutch inverse.
+shift_forward:
+  gear: 0
+  direction: forward
+  states: [output_torque_nm]
+  state_units: [N*m]
+  inputs:
+    - {channel: clutch1_current_a, derivatives: [0, 1, 2], unit: A}
+    - {channel: clutch2_current_a, derivatives: [0, 1, 2], unit: A}
+  structure: lifted
+  bias: true
+
+# Inverse: the torque each clutch is to carry (the scheduler's split of the reference, on
+# /bench/torque_reference) to both currents. At a constant demand the shares' rates are
+# opposite (T1' = -T2'), so two of the nine regressors repeat others: rank 7.
+shift_inverse:
+  gear: 0
+  direction: inverse
+  states: [clutch1_current_a, clutch2_current_a]
+  state_units: [A, A]
+  inputs:
+    - {channel: clutch1_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+    - {channel: clutch2_torque_nm, derivatives: [0, 1, 2], unit: N*m}
+  fields:
+    clutch1_torque_nm: /bench/torque_reference:clutch1_torque_nm
+    clutch2_torque_nm: /bench/torque_reference:clutch2_torque_nm
+  structure: dmdc
+  bias: true
+  rank_omega: 7

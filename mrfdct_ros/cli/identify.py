@@ -3,8 +3,10 @@
     mrfdct-identify TRAIN_BAG... --spec gear1_inverse_best [--hold-out BAG...] -o model.yaml
 
 Channels of the spec are read from the bags by field path. The defaults take the bench's
-calibrated measurement topic (/bench/measurement, BenchMeasurement); --field CHANNEL=PATH maps
-a channel to any numeric field of any topic (e.g. output_torque_nm=/wrench:wrench.torque.z).
+calibrated measurement topic (/bench/measurement, BenchMeasurement), or the topic the spec's
+`fields` names (the shift specs read the torque shares from /bench/torque_reference);
+--field CHANNEL=PATH maps a channel to any numeric field of any topic
+(e.g. output_torque_nm=/wrench:wrench.torque.z).
 Prints the model, its free-run metrics per segment and the spectral radius; writes the model
 YAML atomically and, with --plot, a PNG of measured against free-run simulated output.
 Each bag is read once; the resampled data go to a temporary folder (--work-dir) and are
@@ -36,13 +38,12 @@ from mrfdct_ros.bags.reader import (
 )
 from mrfdct_ros.ident import IdentificationError, fit_model
 from mrfdct_ros.ident import features as feat
-from mrfdct_ros.ident.spec import load_specs
+from mrfdct_ros.ident.spec import DEFAULT_TOPIC, load_specs
 from mrfdct_ros.ident.store import SegmentStore
 from mrfdct_ros.paths import find_data
 
 __all__ = ['main']
 
-DEFAULT_TOPIC = '/bench/measurement'
 DEFAULT_FIELDS = ('clutch1_current_a', 'clutch2_current_a', 'output_torque_nm',
                   'input_speed_rad_s', 'output_speed_rad_s')
 
@@ -81,7 +82,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--hold-out', nargs='*', type=Path, default=[], metavar='BAG',
                         help='bags used only for validation')
     parser.add_argument('--field', action='append', default=[], metavar='CHANNEL=/TOPIC:PATH',
-                        help=f'map a channel to a field path (default {DEFAULT_TOPIC}:CHANNEL)')
+                        help="map a channel to a field path (default: the spec's fields, else "
+                             f'{DEFAULT_TOPIC}:CHANNEL)')
     parser.add_argument('--time-source', choices=('header', 'log'), default='header',
                         help='time samples by header stamp (default) or by bag log time')
     parser.add_argument('-o', '--output', type=Path, required=True, help='model YAML to write')
@@ -100,8 +102,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _fields(spec, overrides: list[str]) -> dict[str, str]:
-    channels = list(spec.states) + [i.channel for i in spec.inputs]
-    fields = {c: f'{DEFAULT_TOPIC}:{c}' for c in channels}
+    fields = spec.field_paths()
+    channels = list(fields)
     for item in overrides:
         channel, sep, path = item.partition('=')
         if not sep or channel not in fields:

@@ -1,7 +1,7 @@
 """Model specification: which channels, which derivatives, which structure, which solver.
 
-A spec is plain data (loaded from YAML, e.g. config/identify_gear1_forward.yaml); validation
-errors name the offending key.
+A spec is plain data (loaded from YAML, e.g. the named specs in config/model_specs.yaml);
+validation errors name the offending key.
 """
 
 from __future__ import annotations
@@ -13,8 +13,12 @@ import yaml
 
 from mrfdct_ros.ident.errors import IdentificationError
 
-__all__ = ['DerivativeSpec', 'InputSpec', 'LiftedSpec', 'LocalBankSpec', 'ModelSpec',
-           'STRUCTURES', 'load_specs']
+__all__ = ['DEFAULT_TOPIC', 'DerivativeSpec', 'InputSpec', 'LiftedSpec', 'LocalBankSpec',
+           'ModelSpec', 'STRUCTURES', 'load_specs']
+
+# Where a channel is read from when neither the spec's `fields` nor the caller name a topic:
+# the bench's measurement, channel name = field name.
+DEFAULT_TOPIC = '/bench/measurement'
 
 STRUCTURES = ('dmdc', 'lifted', 'local_bank')
 DIRECTIONS = ('forward', 'inverse')
@@ -92,6 +96,9 @@ class ModelSpec:
     allow_unstable: bool = False
     max_gap_factor: float = 3.0
     min_samples_per_regressor: int = 10
+    # channel -> "/topic:field.path" for channels that are not fields of DEFAULT_TOPIC
+    # (e.g. the scheduler's torque shares on /bench/torque_reference)
+    fields: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
         """Coerce nested dicts (from YAML) and validate."""
@@ -143,6 +150,25 @@ class ModelSpec:
                 bad('local_bank.edges', 'must be increasing')
         if len(self.state_units) not in (0, len(self.states)):
             bad('state_units', 'one unit per state channel')
+        channels = self.channels
+        for channel, path in self.fields.items():
+            if channel not in channels:
+                bad(f'fields.{channel}', f'not a channel of the spec {channels}')
+            topic, sep, field_path = str(path).partition(':')
+            if not sep or not topic.strip('/') or not field_path:
+                bad(f'fields.{channel}', f'{path!r} is not "/topic:field"')
+
+    @property
+    def channels(self) -> list[str]:
+        """State channels, then input channels."""
+        return list(self.states) + [i.channel for i in self.inputs]
+
+    def field_paths(self) -> dict[str, str]:
+        """Channel -> "/topic:field" to read it from.
+
+        The spec's `fields` where it names one, else DEFAULT_TOPIC's field of that name.
+        """
+        return {c: self.fields.get(c, f'{DEFAULT_TOPIC}:{c}') for c in self.channels}
 
     @classmethod
     def from_dict(cls, data: dict) -> ModelSpec:
@@ -150,8 +176,14 @@ class ModelSpec:
         return _build(cls, data, 'model spec')
 
     def to_dict(self) -> dict:
-        """Plain-data form (YAML-ready)."""
-        return asdict(self)
+        """Plain-data form (YAML-ready).
+
+        No `fields` key when it is empty: model files of specs without one read as before.
+        """
+        data = asdict(self)
+        if not data['fields']:
+            del data['fields']
+        return data
 
 
 def _build(cls, data, where):

@@ -212,8 +212,7 @@ class DmdcIdentifierNode(Node):
 
         try:
             spec, request = self._spec(goal.spec_yaml)
-            channels = list(spec.states) + [i.channel for i in spec.inputs]
-            fields = {c: f'/bench/measurement:{c}' for c in channels}
+            fields = spec.field_paths()
             fields.update(request.get('fields', {}))
             time_source = request.get('time_source', 'header')
             feedback('reading', 0.1)

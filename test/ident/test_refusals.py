@@ -120,3 +120,23 @@ def test_shipped_model_specs_load(tmp_path):
     (tmp_path / 'specs.yaml').write_text('g1:\n  structure: koopman\n  inputs: [{channel: i}]\n')
     with pytest.raises(IdentificationError, match=r"specs\.yaml: g1: .*structure: 'koopman'"):
         load_specs(tmp_path / 'specs.yaml')
+
+
+@pytest.mark.parametrize(('fields', 'message'), [
+    ({'nope': '/bench/torque_reference:clutch1_torque_nm'}, r'fields\.nope: not a channel'),
+    ({'clutch1_torque_nm': 'torque_reference.clutch1_torque_nm'},
+     r'fields\.clutch1_torque_nm: .* is not "/topic:field"'),
+    ({'clutch1_torque_nm': '/:clutch1_torque_nm'}, r'is not "/topic:field"'),
+])
+def test_a_spec_field_path_names_its_channel_and_a_topic(fields, message):
+    spec = {'states': ['clutch1_current_a'], 'inputs': [{'channel': 'clutch1_torque_nm'}]}
+    with pytest.raises(IdentificationError, match=message):
+        ModelSpec(**spec, fields=fields)
+
+
+def test_a_spec_reads_its_channels_from_the_measurement_unless_its_fields_say_otherwise():
+    spec = ModelSpec(states=['clutch1_current_a'], inputs=[{'channel': 'clutch1_torque_nm'}],
+                     fields={'clutch1_torque_nm': '/bench/torque_reference:clutch1_torque_nm'})
+    assert spec.field_paths() == {
+        'clutch1_current_a': '/bench/measurement:clutch1_current_a',
+        'clutch1_torque_nm': '/bench/torque_reference:clutch1_torque_nm'}
