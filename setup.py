@@ -6,15 +6,16 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'mrfdct_ros'
 
-# `ros2 run mrfdct_ros <name>` runs lib/mrfdct_ros/<name> (setup.cfg puts scripts there).
+# `ros2 run mrfdct_ros <name>` runs lib/mrfdct_ros/<name> (setup.cfg puts scripts there). The
+# nodes start through mrfdct_ros.nodes.entry, which takes a Ctrl-C during their imports.
 CONSOLE_SCRIPTS = [
-    'plant = mrfdct_ros.nodes.plant:main',
-    'driver = mrfdct_ros.nodes.driver:main',
-    'torque_controller = mrfdct_ros.nodes.torque_controller:main',
-    'shift_scheduler = mrfdct_ros.nodes.shift_scheduler:main',
-    'dmdc_identifier = mrfdct_ros.nodes.dmdc_identifier:main',
-    'excitation = mrfdct_ros.nodes.excitation:main',
-    'composed = mrfdct_ros.nodes.composed:main',
+    'plant = mrfdct_ros.nodes.entry:plant',
+    'driver = mrfdct_ros.nodes.entry:driver',
+    'torque_controller = mrfdct_ros.nodes.entry:torque_controller',
+    'shift_scheduler = mrfdct_ros.nodes.entry:shift_scheduler',
+    'dmdc_identifier = mrfdct_ros.nodes.entry:dmdc_identifier',
+    'excitation = mrfdct_ros.nodes.entry:excitation',
+    'composed = mrfdct_ros.nodes.entry:composed',
     'mrfdct-identify = mrfdct_ros.cli.identify:main',
     'mrfdct-bag-repair = mrfdct_ros.cli.bag_repair:main',
     'mrfdct-demo = mrfdct_ros.demo.cli:main',

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import threading
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -262,6 +264,15 @@ def use_fastdds_profiles() -> None:
         os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(profiles)
 
 
+def _rcl_reason(exc: RCLError) -> str:
+    text = re.sub(r',? at /[^,\s]+', '', str(exc)).removeprefix('failed to initialize rcl: ')
+    if 'params file' in text:
+        text += (' (a ROS parameter file starts with the node name, then ros__parameters:, '
+                 "as config/<node>.yaml; the node's program, scenario and spec files are "
+                 'passed by their *_file parameter instead)')
+    return text
+
+
 def run_node(factory: Callable[[], Node], args=None) -> None:
     """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom (one node)."""
     run_nodes([factory], args)
@@ -275,15 +286,23 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
     thread while the executor may be taking a message, which failed one shutdown in about
     thirty with the events executor (a take error, a double shutdown, or a hang).
     """
-    use_fastdds_profiles()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # Installed before rclpy.init: a signal from here on stops the process through the same
+    # clean path, also while the nodes are still being created.
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    use_fastdds_profiles()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:  # a bad --params-file or remap: rcl's reason, in one line
+        print(f'error: {_rcl_reason(exc)}', flush=True)
+        raise SystemExit(2) from None
     nodes = []
     try:
         try:
             for factory in factories:
+                if stop.is_set():
+                    break
                 nodes.append(factory())
         except ValueError as exc:  # invalid parameters at start: one clear line, no traceback
             print(f'error: {exc}', flush=True)

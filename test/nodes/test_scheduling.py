@@ -59,3 +59,18 @@ def test_an_impossible_priority_is_refused_in_one_line(ros_env, tmp_path):
     assert done.returncode == 2
     assert done.stdout.strip().splitlines() == [
         'error: driver: invalid parameters: realtime_priority: must be within 0..98, got 99']
+
+
+def test_a_file_that_is_no_parameter_file_is_refused_in_one_line(ros_env):
+    """#13 item 7: config/excitation.yaml as --params-file gave rcl's traceback."""
+    import subprocess
+
+    from helpers.graph import REPO
+
+    command = [*node_command('excitation'), '--params-file', str(REPO / 'config/excitation.yaml')]
+    done = subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stdout + done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: Couldn't parse params file"), lines
+    assert 'config/excitation.yaml' in lines[0] and 'ros__parameters' in lines[0]
+    assert 'Traceback' not in done.stderr, done.stderr

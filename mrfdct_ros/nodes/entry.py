@@ -1,0 +1,70 @@
+"""Console entry points of the node executables: a Ctrl-C while a node starts ends it cleanly.
+
+Importing a node's module (rclpy, numpy, scipy, the interfaces) takes two to three seconds on
+this 2-core machine. A SIGINT in that time (Ctrl-C on `ros2 launch` reaches every node, and
+launch then sends each a SIGINT of its own) ended the process with a KeyboardInterrupt
+traceback and exit code -2, which launch reports as "process has died"; so did the second
+SIGINT when it came while the process was already exiting. These entry points install the
+handler before anything heavy is imported (run_nodes replaces it with the one that stops the
+spin loop) and ignore signals once the node has stopped.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+
+__all__ = ['composed', 'dmdc_identifier', 'driver', 'excitation', 'plant', 'shift_scheduler',
+           'torque_controller']
+
+
+def _exit_cleanly(signum, frame):
+    raise SystemExit(0)  # nothing has started yet: nothing to stop
+
+
+def _run(module: str, args=None):
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, _exit_cleanly)
+    try:
+        return importlib.import_module(f'mrfdct_ros.nodes.{module}').main(args)
+    finally:
+        # Python puts back the default handlers as it shuts down (not an ignored signal), and
+        # tearing down DDS takes a moment: launch's second SIGINT, landing then, killed the
+        # process (exit code -2) after a clean stop.
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, signal.SIG_IGN)
+
+
+def plant(args=None):
+    """`ros2 run mrfdct_ros plant`."""
+    return _run('plant', args)
+
+
+def driver(args=None):
+    """`ros2 run mrfdct_ros driver`."""
+    return _run('driver', args)
+
+
+def torque_controller(args=None):
+    """`ros2 run mrfdct_ros torque_controller`."""
+    return _run('torque_controller', args)
+
+
+def shift_scheduler(args=None):
+    """`ros2 run mrfdct_ros shift_scheduler`."""
+    return _run('shift_scheduler', args)
+
+
+def dmdc_identifier(args=None):
+    """`ros2 run mrfdct_ros dmdc_identifier`."""
+    return _run('dmdc_identifier', args)
+
+
+def excitation(args=None):
+    """`ros2 run mrfdct_ros excitation`."""
+    return _run('excitation', args)
+
+
+def composed(args=None):
+    """`ros2 run mrfdct_ros composed`."""
+    return _run('composed', args)
