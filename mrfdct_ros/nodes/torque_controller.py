@@ -233,8 +233,12 @@ class TorqueControllerNode(Node):
             # the scheduler is connected (the driver stays disarmed, currents zero).
             return
         # After one wait ran out the scheduler is taken as gone: no more waiting (each step
-        # would take reference_wait_s) until a reference arrives again.
+        # would take reference_wait_s) until a reference arrives again. Nor while the driver
+        # overrides this node (its safe state answers each step at once, so the plant runs
+        # ahead of the scheduler): waiting would not end until reference_wait_s had passed,
+        # with the bench in the safe state all that time.
         if self.values['wait_for_reference'] and not self.reference_lost and \
+                not msg.status & _SAFE_STATE_BITS and \
                 msg.sample_index not in self.references and \
                 (self.latest_reference is None or
                  self.latest_reference.sample_index < msg.sample_index):
