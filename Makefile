@@ -21,7 +21,7 @@ export CMAKE_PREFIX_PATH := $(VENV)
 INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/action/*.action) \
 	msg_defs/CMakeLists.txt msg_defs/package.xml
 PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py setup.cfg package.xml \
-	$(wildcard config/*.yaml config/*.xml launch/*.py resource/*) $(INTERFACE_SOURCES)
+	$(wildcard config/*.yaml config/data/*.yaml config/*.xml launch/*.py resource/*) $(INTERFACE_SOURCES)
 
 .PHONY: setup ros2-cli test lint bench demo bags clean
 

@@ -29,6 +29,8 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/config', glob('config/*.yaml') + glob('config/*.xml')),
+        # not parameter files: specs, scenarios and programs that parameters name
+        (f'share/{PACKAGE}/config/data', glob('config/data/*.yaml')),
         (f'share/{PACKAGE}/launch', glob('launch/*.launch.py')),
         # The interface definitions travel with the Python package so that the rosbags
         # typestore can be built from them without a ROS install.

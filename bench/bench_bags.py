@@ -144,7 +144,7 @@ def identify_one(bag: Path, fast: bool) -> dict:
     from mrfdct_ros.ident.spec import load_specs
     from mrfdct_ros.ident.store import SegmentStore
 
-    spec = load_specs(REPO / 'config' / 'model_specs.yaml')['gear1_forward_paper']
+    spec = load_specs(REPO / 'config' / 'data' / 'model_specs.yaml')['gear1_forward_paper']
     started = time.perf_counter()
     with PeakRss() as memory, SegmentStore(bag.parent) as store:
         segments = segments_from_bags([bag], FIELDS, spec.dt_s, fast=fast, store=store)

@@ -47,7 +47,7 @@ def paper_groups(models):
     from mrfdct_ros.control.scheduler import load_scenarios
     from mrfdct_ros.plant import BenchPlant
 
-    scenarios = load_scenarios(REPO / 'config' / 'scenarios.yaml')
+    scenarios = load_scenarios(REPO / 'config' / 'data' / 'scenarios.yaml')
     rows = []
     for name, scenario in scenarios.items():
         if scenario.paper_rmse_nm is None:

@@ -2,7 +2,7 @@
 /**:
   ros__parameters:
     initial_gear: 1
-    scenario_file: ''             # empty: share/mrfdct_ros/config/scenarios.yaml
+    scenario_file: ''             # empty: share/mrfdct_ros/config/data/scenarios.yaml
     idle_torque_nm: 20.0          # reference held when no scenario runs
     autostart_scenario: ''        # started at the first measurement (reproducible in lockstep)
     dt_s: 0.001

@@ -32,8 +32,12 @@ def test_ament_index_finds_package(package):
 def test_share_holds_package_xml_config_and_definitions():
     share = Path(ament_index.get_package_share_directory('mrfdct_ros'))
     assert (share / 'package.xml').read_text() == (REPO / 'package.xml').read_text()
-    for source in sorted((REPO / 'config').glob('*.yaml')):
-        assert (share / 'config' / source.name).read_text() == source.read_text()
+    sources = sorted((REPO / 'config').glob('*.yaml')) + \
+        sorted((REPO / 'config' / 'data').glob('*.yaml'))
+    assert len(sources) == 4 + 3  # four nodes' parameter files; specs, scenarios, programs
+    for source in sources:
+        installed = share / source.relative_to(REPO)
+        assert installed.read_text() == source.read_text()
     for kind in ('msg', 'srv', 'action'):
         for source in sorted((REPO / 'msg_defs' / kind).glob(f'*.{kind}')):
             assert (share / 'msg_defs' / kind / source.name).read_text() == source.read_text()

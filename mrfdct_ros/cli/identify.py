@@ -78,7 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--spec', required=True,
                         help='spec name in --spec-file (e.g. gear1_forward_best)')
     parser.add_argument('--spec-file', type=Path, default=None,
-                        help='YAML of named specs (default: installed config/model_specs.yaml)')
+                        help='YAML of named specs (default: the installed '
+                             'config/data/model_specs.yaml)')
     parser.add_argument('--hold-out', nargs='*', type=Path, default=[], metavar='BAG',
                         help='bags used only for validation')
     parser.add_argument('--field', action='append', default=[], metavar='CHANNEL=/TOPIC:PATH',
@@ -199,7 +200,7 @@ class ProgressBar:
 
 def run(args) -> int:
     """Identify, print, write; raises IdentificationError or BagError on refusal."""
-    spec_file = args.spec_file or find_data('config/model_specs.yaml')
+    spec_file = args.spec_file or find_data('config/data/model_specs.yaml')
     specs = load_specs(spec_file)
     if args.spec not in specs:
         raise IdentificationError(f'{spec_file}: no spec {args.spec!r}; known: {sorted(specs)}')

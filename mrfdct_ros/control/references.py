@@ -119,7 +119,7 @@ def sine_group(reading: str, bias_nm: float, amplitude_nm: float, frequency_hz: 
                duration_s: float) -> Trajectory:
     """A paper sine group under the configured reading of 'amplitude, bias'.
 
-    'raised_cosine' (default in config/scenarios.yaml): bias up to bias + amplitude, because
+    'raised_cosine' (default in config/data/scenarios.yaml): bias up to bias + amplitude, because
     the locked bench cannot make negative torque; 'sine': bias + amplitude sin.
     """
     if reading == 'raised_cosine':

@@ -136,7 +136,7 @@ def _build(name: str, entry: dict, reading: str, settle_s: float) -> Scenario:
 
 
 def load_scenarios(path: str | Path) -> dict[str, Scenario]:
-    """Read config/scenarios.yaml: sine_reading, settle_s and the named scenarios."""
+    """Read config/data/scenarios.yaml: sine_reading, settle_s and the named scenarios."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text()) or {}

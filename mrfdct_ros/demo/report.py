@@ -197,12 +197,12 @@ def write_report(study) -> Path:
         text += ['\n## 2. Identification (DMDc), free-run fit on the held-out sines\n',
                  "Trained on each gear's excitation bag; `*_paper` is the paper's structure "
                  '(first-order, current and its two derivatives in, no bias), `*_best` the '
-                 'richer structure of config/model_specs.yaml, `*_local` one inverse model '
+                 'richer structure of config/data/model_specs.yaml, `*_local` one inverse model '
                  'per torque group.\n', _identification_table(results['identification']),
                  '\n![gear 1 fits](fit_gear1.png)\n![gear 2 fits](fit_gear2.png)\n']
     if 'tracking' in results:
         text += ['## 3. Sine tracking, RMSE in N*m\n',
-                 "The paper's ten groups (config/scenarios.yaml), scored after the settling "
+                 "The paper's ten groups (config/data/scenarios.yaml), scored after the settling "
                  'hold; feedforward from the identified `*_inverse_best` models.\n',
                  rmse_table(results['tracking']),
                  '\n![gear 1 tracking](tracking_gear1.png)\n'

@@ -123,7 +123,7 @@ class Study:
                     'duration_s': max(self.plan.sine_cycles / hz, self.plan.sine_min_s)}
         (self.config / 'excitation.yaml').write_text(yaml.safe_dump({'programs': programs}))
         self.programs = programs
-        source = yaml.safe_load(find_data('config/scenarios.yaml').read_text())
+        source = yaml.safe_load(find_data('config/data/scenarios.yaml').read_text())
         scenarios = {}
         for name, entry in source['scenarios'].items():
             if name.startswith(('gear1_group', 'gear2_group')):

@@ -98,7 +98,7 @@ def _build_program(name: str, entry: dict, dt_s: float) -> CurrentProgram:
 
 
 def load_programs(path: str | Path, dt_s: float = 0.001) -> dict[str, CurrentProgram]:
-    """Read a programs file (config/excitation.yaml): {programs: {name: entry}}."""
+    """Read a programs file (config/data/excitation.yaml): {programs: {name: entry}}."""
     path = Path(path)
     try:
         data = yaml.safe_load(path.read_text()) or {}

@@ -1,6 +1,6 @@
 """Model specification: which channels, which derivatives, which structure, which solver.
 
-A spec is plain data (loaded from YAML, e.g. the named specs in config/model_specs.yaml);
+A spec is plain data (loaded from YAML, e.g. the named specs in config/data/model_specs.yaml);
 validation errors name the offending key.
 """
 

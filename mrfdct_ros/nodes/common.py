@@ -268,8 +268,8 @@ def _rcl_reason(exc: RCLError) -> str:
     text = re.sub(r',? at /[^,\s]+', '', str(exc)).removeprefix('failed to initialize rcl: ')
     if 'params file' in text:
         text += (' (a ROS parameter file starts with the node name, then ros__parameters:, '
-                 "as config/<node>.yaml; the node's program, scenario and spec files are "
-                 'passed by their *_file parameter instead)')
+                 'as config/<node>.yaml; the files in config/data/ are no parameter files: '
+                 'pass them by their *_file parameter)')
     return text
 
 

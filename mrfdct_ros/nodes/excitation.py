@@ -31,7 +31,7 @@ __all__ = ['ExcitationNode', 'main']
 
 def _parameter_specs() -> dict[str, tuple]:
     return {
-        'program_file': ('', 'programs YAML; empty: share/mrfdct_ros/config/excitation.yaml',
+        'program_file': ('', 'programs YAML; empty: share/mrfdct_ros/config/data/excitation.yaml',
                          True),
         'enabled': (True, 'publish commands (zero when idle); false: silent'),
         'dt_s': (0.001, 'sample time, s', True),
@@ -53,7 +53,7 @@ class ExcitationNode(Node):
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)  # the first validation set self.enabled
-        path = values['program_file'] or str(find_data('config/excitation.yaml'))
+        path = values['program_file'] or str(find_data('config/data/excitation.yaml'))
         try:
             self.programs = load_programs(path, float(values['dt_s']))
         except ProgramError as exc:

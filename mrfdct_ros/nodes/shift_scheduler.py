@@ -39,13 +39,13 @@ _PROFILE_NAMES = {Shift.Goal.PROFILE_LINEAR: 'linear', Shift.Goal.PROFILE_COSINE
 
 
 def _default_scenarios() -> str:
-    return str(find_data('config/scenarios.yaml'))
+    return str(find_data('config/data/scenarios.yaml'))
 
 
 def _parameter_specs() -> dict[str, tuple]:
     return {
         'initial_gear': (1, 'gear engaged at start (1 or 2)', True),
-        'scenario_file': ('', 'scenarios YAML; empty: share/mrfdct_ros/config/scenarios.yaml',
+        'scenario_file': ('', 'scenarios YAML; empty: share/mrfdct_ros/config/data/scenarios.yaml',
                           True),
         'idle_torque_nm': (20.0, 'reference held when no scenario runs, N*m', True),
         'autostart_scenario': ('', 'scenario started at the first measurement (lockstep: '

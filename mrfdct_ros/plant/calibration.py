@@ -13,8 +13,8 @@ Each target comes from the paper (docs/plant_calibration.md gives the source of 
 * best_beats_paper: the best forward structure's mean held-out fit beats the paper's by
   at least 5 points.
 
-The experiments use the package's own programs (config/excitation.yaml) and model specs
-(config/model_specs.yaml), sensors included, as the demo does over DDS.
+The experiments use the package's own programs (config/data/excitation.yaml) and model specs
+(config/data/model_specs.yaml), sensors included, as the demo does over DDS.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ LOOP_FREQUENCIES_HZ = (0.5, 1.0, 2.0)
 BEST_MARGIN_POINTS = 5.0
 # Both coils at zero for this long before the idle torque is read (its lags are < 10 ms).
 _SETTLE_STEPS = 1500
-_HANDOVER_S = 0.3   # the scenarios' upshift handover time (config/scenarios.yaml)
+_HANDOVER_S = 0.3   # the scenarios' upshift handover time (config/data/scenarios.yaml)
 
 
 @dataclass
@@ -229,9 +229,9 @@ def measure(params: PlantParams | None = None, programs_path=None,
             specs_path=None) -> CalibrationReport:
     """Measure every calibration target of params (default: the paper_bench profile)."""
     params = params or PlantParams()
-    programs = load_programs(programs_path or find_data('config/excitation.yaml'),
+    programs = load_programs(programs_path or find_data('config/data/excitation.yaml'),
                              params.sample_time_s)
-    specs = load_specs(specs_path or find_data('config/model_specs.yaml'))
+    specs = load_specs(specs_path or find_data('config/data/model_specs.yaml'))
     report = CalibrationReport()
     report.targets += _idle_targets(params, programs)
     report.targets += _reach_targets(params)

@@ -75,7 +75,7 @@ def test_the_shift_specs_identify_both_clutches_from_a_shift_bag(tmp_path, capsy
     # held out 87.2 % (RMSE 0.98 N*m) here; the torque dips of every handover included
     assert forward_held['fit_percent'] > 80.0 and forward_held['rmse'] < 1.5, forward_held
     # the same structure on clutch 1 alone cannot follow the torque through a shift
-    specs = yaml.safe_load((BAGS.parent / 'config' / 'model_specs.yaml').read_text())
+    specs = yaml.safe_load((BAGS.parent / 'config' / 'data' / 'model_specs.yaml').read_text())
     one_clutch = dict(specs['shift_forward'], inputs=specs['shift_forward']['inputs'][:1])
     (tmp_path / 'one_clutch.yaml').write_text(yaml.safe_dump({'clutch1_only': one_clutch}))
     _, one_clutch_held = fit('clutch1_only', tmp_path / 'one_clutch.yaml')

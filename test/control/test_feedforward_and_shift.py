@@ -41,7 +41,7 @@ def test_inverse_model_checks_name_the_problem(models):
     assert check_inverse_model(models[1], 1, DT) is None
     assert 'not gear 2' in check_inverse_model(models[1], 2, DT)
     assert 'differs' in check_inverse_model(models[1], 1, 0.002)
-    forward = fit_model(load_specs('config/model_specs.yaml')['gear1_forward_paper'],
+    forward = fit_model(load_specs('config/data/model_specs.yaml')['gear1_forward_paper'],
                         [excitation_segment(1, 20.0)])
     assert 'not inverse' in check_inverse_model(forward, 1, DT)
     core = TorqueControlCore(ControllerConfig())
@@ -253,7 +253,7 @@ def test_a_torque_hole_is_counted():
 
 
 def test_shipped_scenarios_and_the_sine_reading(tmp_path):
-    scenarios = load_scenarios('config/scenarios.yaml')
+    scenarios = load_scenarios('config/data/scenarios.yaml')
     group = scenarios['gear1_group_a']
     assert group.paper_rmse_nm == pytest.approx(3.855)
     sine = group.segments[1].trajectory
@@ -275,7 +275,7 @@ def test_shipped_scenarios_and_the_sine_reading(tmp_path):
 
 
 def test_scenario_sample_matches_the_scheduler_reference():
-    scenario = load_scenarios('config/scenarios.yaml')['gear1_group_c']
+    scenario = load_scenarios('config/data/scenarios.yaml')['gear1_group_c']
     t = np.arange(0, scenario.duration_s, 0.01)
     total = scenario.sample(t)
     scheduler = ShiftScheduler(gear=1)

@@ -25,7 +25,7 @@ def excitation_segment(gear, duration_s=60.0, seed=1):
 
 def inverse_models(directory=None):
     """{gear: LinearModel} with the config's best inverse structure; saved if directory."""
-    specs = load_specs(REPO / 'config' / 'model_specs.yaml')
+    specs = load_specs(REPO / 'config' / 'data' / 'model_specs.yaml')
     models = {}
     for gear in (1, 2):
         model = fit_model(specs[f'gear{gear}_inverse_best'], [excitation_segment(gear)],

@@ -1,4 +1,4 @@
-"""Current programs of the excitation node (config/excitation.yaml)."""
+"""Current programs of the excitation node (config/data/excitation.yaml)."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from mrfdct_ros.paths import find_data
 
 
 def test_shipped_programs_cover_both_gears_and_the_paper_frequencies():
-    programs = load_programs(find_data('config/excitation.yaml'))
+    programs = load_programs(find_data('config/data/excitation.yaml'))
     for gear, frequencies in ((1, ('0p5hz', '1hz', '2hz')), (2, ('1hz', '1p5hz', '2hz', '2p5hz'))):
         excitation = programs[f'gear{gear}_excitation']
         assert excitation.clutch == gear

@@ -111,7 +111,8 @@ def test_shipped_model_specs_load(tmp_path):
 
     from mrfdct_ros.ident.spec import load_specs
 
-    specs = load_specs(Path(__file__).resolve().parents[2] / 'config' / 'model_specs.yaml')
+    specs = load_specs(Path(__file__).resolve().parents[2] / 'config' / 'data' /
+                       'model_specs.yaml')
     assert {'gear1_forward_paper', 'gear1_forward_best', 'gear1_inverse_best',
             'gear2_forward_paper', 'gear2_forward_best', 'gear2_inverse_best'} <= set(specs)
     assert specs['gear2_inverse_best'].states == ['clutch2_current_a']

@@ -62,15 +62,16 @@ def test_an_impossible_priority_is_refused_in_one_line(ros_env, tmp_path):
 
 
 def test_a_file_that_is_no_parameter_file_is_refused_in_one_line(ros_env):
-    """#13 item 7: config/excitation.yaml as --params-file gave rcl's traceback."""
+    """#13 item 7: config/data/excitation.yaml as --params-file gave rcl's traceback."""
     import subprocess
 
     from helpers.graph import REPO
 
-    command = [*node_command('excitation'), '--params-file', str(REPO / 'config/excitation.yaml')]
+    command = [*node_command('excitation'), '--params-file',
+               str(REPO / 'config/data/excitation.yaml')]
     done = subprocess.run(command, env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2, done.stdout + done.stderr
     lines = done.stdout.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: Couldn't parse params file"), lines
-    assert 'config/excitation.yaml' in lines[0] and 'ros__parameters' in lines[0]
+    assert 'config/data/excitation.yaml' in lines[0] and 'ros__parameters' in lines[0]
     assert 'Traceback' not in done.stderr, done.stderr
