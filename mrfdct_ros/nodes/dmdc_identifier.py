@@ -14,6 +14,7 @@ bag (raw CDR as received, definitions embedded) so "record, then identify" works
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 import warnings
@@ -66,8 +67,14 @@ class _Cancelled(Exception):
 
 def _parameter_specs() -> dict[str, tuple]:
     return {
+        'data_directory': ('', 'folder that relative paths are taken from: capture bag_path, '
+                               'goal bag_paths, hold_out and output_directory, '
+                               'model_directory, work_directory; made if missing; empty: the '
+                               "node's working directory (under ros2 launch, the shell's)",
+                           True),
         'model_directory': ('models', 'where accepted models are written'),
-        'spec_file': ('', 'named model specs; empty: share/mrfdct_ros/config/model_specs.yaml'),
+        'spec_file': ('', 'named model specs; empty: '
+                          'share/mrfdct_ros/config/data/model_specs.yaml'),
         'min_fit_percent': (50.0, 'refuse a model whose held-out free-run fit is below, %',
                             Range(0.0, 100.0)),
         'capture_topics': (['/bench/measurement'], 'topics recorded when a capture names none'),
@@ -87,9 +94,17 @@ def _parameter_specs() -> dict[str, tuple]:
 def _validate(values: dict) -> str | None:
     if values['capture_compression'] not in ('zstd', 'none'):
         return f"capture_compression: {values['capture_compression']!r} is not 'zstd' or 'none'"
-    if values['work_directory'] and not Path(values['work_directory']).is_dir():
-        return f"work_directory: {values['work_directory']!r} is not a folder"
+    data = _data_directory(values)
+    if data.exists() and not data.is_dir():
+        return f'data_directory: {data} is not a folder'
+    if values['work_directory'] and data.is_dir() and \
+            not (data / Path(values['work_directory']).expanduser()).is_dir():
+        return f"work_directory: {values['work_directory']!r} is not a folder (in {data})"
     return None
+
+
+def _data_directory(values: dict) -> Path:
+    return Path(values['data_directory'] or os.getcwd()).expanduser().resolve()
 
 
 class DmdcIdentifierNode(Node):
@@ -101,7 +116,13 @@ class DmdcIdentifierNode(Node):
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, _validate)
         self.values = parameter_values(self, self._specs)
-        spec_file = self.values['spec_file'] or str(find_data('config/model_specs.yaml'))
+        self.data_directory = _data_directory(self.values)
+        try:
+            self.data_directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f'data_directory: cannot make {self.data_directory} '
+                             f'({exc.strerror})') from None
+        spec_file = self.values['spec_file'] or str(find_data('config/data/model_specs.yaml'))
         try:
             self.named_specs = load_specs(spec_file)
         except IdentificationError as exc:
@@ -122,7 +143,12 @@ class DmdcIdentifierNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(self.values['diagnostics_period_s'], self._publish_diagnostics)
         self.get_logger().info(f'identifier ready: {len(self.named_specs)} specs from '
-                               f"{spec_file}, models to {self.values['model_directory']}")
+                               f'{spec_file}, data directory {self.data_directory}, models to '
+                               f"{self.data_path(self.values['model_directory'])}")
+
+    def data_path(self, path: str | Path) -> Path:
+        """path, relative ones taken from data_directory."""
+        return self.data_directory / Path(path).expanduser()  # an absolute path stays
 
     def destroy_node(self):
         """Close a running capture first, so the bag stays readable; stop identifications."""
@@ -216,13 +242,14 @@ class DmdcIdentifierNode(Node):
             fields.update(request.get('fields', {}))
             time_source = request.get('time_source', 'header')
             feedback('reading', 0.1)
-            with SegmentStore(self.values['work_directory'] or None) as store:
+            work = self.values['work_directory']
+            with SegmentStore(self.data_path(work) if work else None) as store:
                 outcome = self._fit(goal_handle, spec, request, fields, time_source, store,
                                     reading, feedback)
             if isinstance(outcome, str):
                 return 'cancelled', outcome
             feedback('writing', 0.9)
-            directory = Path(goal.output_directory or self.values['model_directory'])
+            directory = self.data_path(goal.output_directory or self.values['model_directory'])
             return 'ok', (outcome, outcome.save(directory / f'{outcome.model_id}.yaml'))
         except _Cancelled as exc:
             return 'cancelled', str(exc)
@@ -232,10 +259,10 @@ class DmdcIdentifierNode(Node):
     def _fit(self, goal_handle, spec, request, fields, time_source, store, reading, feedback):
         """Resample the bags into the store, fit and validate: the model, or why not."""
         goal = goal_handle.request
-        train = segments_from_bags([Path(p) for p in goal.bag_paths], fields, spec.dt_s,
+        train = segments_from_bags([self.data_path(p) for p in goal.bag_paths], fields, spec.dt_s,
                                    time_source, spec.max_gap_factor, progress=reading,
                                    store=store)
-        hold_out = [Path(p) for p in request.get('hold_out', [])]
+        hold_out = [self.data_path(p) for p in request.get('hold_out', [])]
         validate = segments_from_bags(hold_out, fields, spec.dt_s, time_source,
                                       spec.max_gap_factor, progress=reading,
                                       store=store) \
@@ -248,7 +275,8 @@ class DmdcIdentifierNode(Node):
         with warnings.catch_warnings():
             warnings.simplefilter('ignore')
             model = fit_model(spec, train, validate, provenance={
-                'source_bags': list(goal.bag_paths) + [str(p) for p in hold_out],
+                'source_bags': [str(self.data_path(p)) for p in goal.bag_paths] +
+                               [str(p) for p in hold_out],
                 'source_topics': [f'{c}={p}' for c, p in fields.items()],
                 'window_start_s': min(s.t0_s for s in train),
                 'window_end_s': max(s.t0_s + len(s) * s.dt_s for s in train)})
@@ -282,7 +310,9 @@ class DmdcIdentifierNode(Node):
             response.message = f'capture to {request.bag_path}: {exc}'
             return response
         try:
-            self.capture = BagWriter(Path(request.bag_path).resolve(), self.typestore,
+            bag = self.data_path(request.bag_path).resolve()
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            self.capture = BagWriter(bag, self.typestore,
                                      self.values['capture_compression'],
                                      flush_period_s=self.values['capture_flush_period_s'])
             self.capture.__enter__()

@@ -105,7 +105,7 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
         assert g.spin_until(lambda: models, 10) and models[-1].model_id == result.model_ids[0]
         from_action = LinearModel.load(result.model_paths[0])
         # the same samples straight from the subscription give the same model
-        spec = load_specs('config/model_specs.yaml')['gear1_forward_best']
+        spec = load_specs('config/data/model_specs.yaml')['gear1_forward_best']
         (segment,) = segments_from_bags(stop.bag_path, {
             c: f'/bench/measurement:{c}' for c in ('output_torque_nm', 'clutch1_current_a')},
             spec.dt_s)
@@ -168,11 +168,14 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         g.close()
 
 
-def unspun_identifier(g, topic):
+def unspun_identifier(g, topic, **params):
     """An identifier node in this process, never spun, once it sees topic on the graph."""
+    from rclpy.parameter import Parameter
+
     from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
 
-    node = DmdcIdentifierNode(context=g.context)
+    node = DmdcIdentifierNode(context=g.context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in params.items()])
     assert g.spin_until(lambda: topic in dict(node.get_topic_names_and_types()), 30)
     return node
 
@@ -185,11 +188,14 @@ def test_stop_capture_writes_what_was_received_before_it(ros_env, tmp_path):
     node = None
     try:
         pub = g.node.create_publisher(Float64, '/bench/burst', CAPTURE_QOS)
-        node = unspun_identifier(g, '/bench/burst')
+        # #13 item 8: a relative bag_path is taken from data_directory (made if missing)
+        data = tmp_path / 'data'
+        node = unspun_identifier(g, '/bench/burst', data_directory=str(data))
         reply = node._on_start_capture(StartCapture.Request(
-            bag_path=str(tmp_path / 'burst'), topics=['/bench/burst']),
+            bag_path='runs/burst', topics=['/bench/burst']),
             StartCapture.Response())
         assert reply.success, reply.message
+        assert reply.bag_path == str(data / 'runs' / 'burst')
         assert g.spin_until(lambda: pub.get_subscription_count() > 0, 30)
         for k in range(BURST):
             pub.publish(Float64(data=float(k)))

@@ -6,6 +6,7 @@ while they are still starting.
 """
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -16,9 +17,10 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from helpers.graph import Graph  # noqa: E402
+from helpers.graph import REPO, Graph  # noqa: E402
 from helpers.ros2_cli import ros2  # noqa: E402
 from mrfdct_interfaces.msg import BenchMeasurement, GearState  # noqa: E402
+from rcl_interfaces.srv import GetParameters  # noqa: E402
 
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 
@@ -31,7 +33,7 @@ class Launch:
 
     def __init__(self, env, *args):
         self.lines: list[str] = []
-        self.proc = subprocess.Popen([ros2(), 'launch', 'mrfdct_ros', 'sim.launch.py', *args],
+        self.proc = subprocess.Popen([ros2(), 'launch', 'mrfdct_ros', *args],
                                      env=dict(env, AMENT_PREFIX_PATH=sys.prefix),
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, start_new_session=True)
@@ -72,16 +74,36 @@ def assert_every_node_finished_cleanly(launch, output):
     assert not bad, output
 
 
-def test_sim_launch_comes_up_talks_and_stops_cleanly_on_ctrl_c(ros_env, tmp_path):
+def parameter(g, node, name):
+    client = g.node.create_client(GetParameters, f'{node}/get_parameters')
+    return g.call(client, GetParameters.Request(names=[name])).values[0]
+
+
+def test_sim_launch_with_its_arguments_talks_and_stops_cleanly_on_ctrl_c(ros_env, tmp_path):
+    """#13 items 3 and 4: namespace, an edited config folder and a params file, no rebuild."""
+    config = tmp_path / 'config'
+    shutil.copytree(REPO / 'config', config)
+    driver_yaml = config / 'driver.yaml'
+    text = driver_yaml.read_text()
+    assert 'diagnostics_period_s: 1.0' in text
+    driver_yaml.write_text(text.replace('diagnostics_period_s: 1.0', 'diagnostics_period_s: 0.25'))
+    params = tmp_path / 'params.yaml'
+    params.write_text('/**/torque_controller:\n  ros__parameters:\n    mode: pid\n')
     g = Graph(ros_env, tmp_path)
     launch = None
     try:
         samples, gear = [], []
-        g.node.create_subscription(BenchMeasurement, '/bench/measurement',
+        g.node.create_subscription(BenchMeasurement, '/rig/measurement',
                                    lambda m: samples.append(m.sample_index), STREAM_QOS)
-        g.node.create_subscription(GearState, '/bench/gear_state', gear.append, LATCHED_QOS)
-        launch = Launch(g.env)
+        g.node.create_subscription(GearState, '/rig/gear_state', gear.append, LATCHED_QOS)
+        launch = Launch(g.env, 'sim.launch.py', 'namespace:=rig', f'config_dir:={config}',
+                        f'params_file:={params}', f'data_directory:={tmp_path / "data"}')
         talking = g.spin_until(lambda: len(samples) > 500 and gear, 90)
+        if talking:
+            assert parameter(g, '/rig/driver', 'diagnostics_period_s').double_value == 0.25
+            assert parameter(g, '/rig/torque_controller', 'mode').string_value == 'pid'
+            assert parameter(g, '/rig/dmdc_identifier', 'data_directory').string_value == \
+                str(tmp_path / 'data')
         output = launch.ctrl_c()
         assert talking, output
         assert gear[-1].gear == 1
@@ -92,6 +114,16 @@ def test_sim_launch_comes_up_talks_and_stops_cleanly_on_ctrl_c(ros_env, tmp_path
         g.close()
 
 
+def test_show_args_lists_the_launch_arguments(ros_env):
+    done = subprocess.run([ros2(), 'launch', 'mrfdct_ros', 'bench.launch.py', '--show-args'],
+                          env=dict(ros_env, AMENT_PREFIX_PATH=sys.prefix), capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stdout + done.stderr
+    for name in ('namespace', 'config_dir', 'params_file', 'data_directory', 'bench_address',
+                 'bench_port', 'local_address', 'local_port'):
+        assert f"'{name}':" in done.stdout, done.stdout
+
+
 def test_a_ctrl_c_while_the_nodes_start_ends_them_cleanly(ros_env, tmp_path):
     """The SIGINT comes as the first node says it is ready.
 
@@ -99,7 +131,7 @@ def test_a_ctrl_c_while_the_nodes_start_ends_them_cleanly(ros_env, tmp_path):
     traceback and exit code -2.
     """
     g = Graph(ros_env, tmp_path)  # for its domain of its own
-    launch = Launch(g.env)
+    launch = Launch(g.env, 'sim.launch.py')
     try:
         assert launch.wait_for('ready', 1, 90), ''.join(launch.lines)
         ready_at_ctrl_c = launch.count('ready')
