@@ -227,14 +227,22 @@ class DmdcIdentifierNode(Node):
     def _identify_blocking(self, goal_handle):
         goal = goal_handle.request
 
-        def feedback(stage, progress, messages_read=0):
+        # messages read so far, over every training and held-out bag (progress counts per
+        # bag): it never drops back, neither at the next bag nor in a later stage
+        count = {'done': 0, 'this_bag': 0}
+
+        def feedback(stage, progress):
             goal_handle.publish_feedback(Identify.Feedback(
-                stage=stage, progress=progress, messages_read=messages_read))
+                stage=stage, progress=progress,
+                messages_read=count['done'] + count['this_bag']))
 
         def reading(read, total):  # the read is the first half of the work
             if goal_handle.is_cancel_requested or self.stopping.is_set():
                 raise _Cancelled('cancelled while reading')
-            feedback('reading', 0.5 * read / max(total, 1), read)
+            count['this_bag'] = read
+            feedback('reading', 0.5 * read / max(total, 1))
+            if read >= total:  # the bag is read: the next one counts on from here
+                count['done'], count['this_bag'] = count['done'] + read, 0
 
         try:
             spec, request = self._spec(goal.spec_yaml)

@@ -51,6 +51,7 @@ from mrfdct_ros.plant import (
     PlantProfile,
     plant_profile,
 )
+from mrfdct_ros.plant.params import PHYSICS_DESCRIPTIONS
 
 __all__ = ['PlantNode', 'main']
 
@@ -90,8 +91,8 @@ def _parameter_specs(profile: PlantProfile) -> dict[str, tuple]:
     }
     for f in fields(PlantParams):
         default = getattr(profile.params, f.name)
-        specs[f'physics.{f.name}'] = (default, f'bench physics: {f.name} (unit in the name; '
-                                      'docs/plant_calibration.md)')
+        specs[f'physics.{f.name}'] = (default, f'{PHYSICS_DESCRIPTIONS[f.name]} '
+                                      '(docs/plant_calibration.md)')
     return specs
 
 

@@ -187,7 +187,10 @@ class ShiftSchedulerNode(Node):
                         shift_active=state[3], shift_progress=progress, scenario=state[4])
         if state[3]:  # the driver ends the announcement after this, should this node die
             msg.shift_time_left_s = s.shift_time_left_s(self.next_time_s) + self.max_overlap_s
-        msg.header.stamp = stamp_from_seconds(self.next_time_s)
+        # stamped with the sample clock; before the first sample there is none: the node's
+        # clock (the latched first state was stamped 0)
+        msg.header.stamp = stamp_from_seconds(self.next_time_s) if self.last_index is not None \
+            else self.get_clock().now().to_msg()
         self.gear_pub.publish(msg)
 
     # --- scenarios -----------------------------------------------------------------------
@@ -220,16 +223,28 @@ class ShiftSchedulerNode(Node):
     # --- the Shift action ----------------------------------------------------------------
 
     def _on_goal(self, goal) -> GoalResponse:
-        busy = self.scheduler.shift is not None or self.scheduler.scenario is not None
-        if goal.target_gear not in (1, 2) or goal.profile not in _PROFILE_NAMES or \
-                not goal.handover_time_s > 0 or busy or self.last_index is None or \
-                goal.target_gear == self.scheduler.gear:
-            self.get_logger().warn(
-                f'shift goal rejected: target {goal.target_gear} (engaged '
-                f'{self.scheduler.gear}), profile {goal.profile}, handover '
-                f'{goal.handover_time_s} s, busy {busy}, running {self.last_index is not None}')
-            return GoalResponse.REJECT
+        # Every goal is accepted: one that cannot run is aborted at once with the reason in
+        # its result's message, where `ros2 action send_goal` shows it (a rejection carries
+        # no reason to the caller).
         return GoalResponse.ACCEPT
+
+    def _goal_problem(self, goal) -> str | None:
+        """Why a shift goal cannot run now, or None."""
+        if goal.target_gear not in (1, 2):
+            return f'target_gear {goal.target_gear} is not 1 or 2'
+        if goal.profile not in _PROFILE_NAMES:
+            return f'profile {goal.profile} is not one of {sorted(_PROFILE_NAMES)} (Shift.action)'
+        if not goal.handover_time_s > 0:
+            return f'handover_time_s {goal.handover_time_s} must be positive'
+        if self.last_index is None:
+            return 'no measurements yet: the bench is not running'
+        if self.scheduler.shift is not None:
+            return f'busy: a shift to gear {self.scheduler.target_gear} is running'
+        if self.scheduler.scenario is not None:
+            return f'busy: scenario {self.scheduler.scenario.name} is running'
+        if goal.target_gear == self.scheduler.gear:
+            return f'gear {goal.target_gear} is engaged already'
+        return None
 
     def _on_cancel(self, goal_handle) -> CancelResponse:
         self.scheduler.cancel_shift(self.next_time_s)
@@ -238,38 +253,46 @@ class ShiftSchedulerNode(Node):
     def _publish_shift_feedback(self) -> None:
         handle, _ = self.shift_goal
         progress = self.scheduler.progress(self.next_time_s)
-        reference = self.sent.get(self.last_index + 1)
-        feedback = Shift.Feedback(progress=progress)
-        feedback.phase = Shift.Feedback.PHASE_HANDOVER if progress < 1 else \
+        phase = Shift.Feedback.PHASE_HANDOVER if progress < 1 else \
             Shift.Feedback.PHASE_RELEASE
-        if reference is not None:
-            feedback.clutch1_torque_nm = reference.clutch1[0]
-            feedback.clutch2_torque_nm = reference.clutch2[0]
-        handle.publish_feedback(feedback)
+        self._feedback(handle, phase, progress)
 
-    @staticmethod
-    def _publish_shift_feedback_done(goal_handle, figures) -> None:
-        phase = Shift.Feedback.PHASE_PREPARE if figures['cancelled'] else \
-            Shift.Feedback.PHASE_DONE
-        goal_handle.publish_feedback(Shift.Feedback(
-            phase=phase, progress=0.0 if figures['cancelled'] else 1.0))
+    def _feedback(self, goal_handle, phase: int, progress: float) -> None:
+        """Shift feedback with the shares of the newest reference sent."""
+        feedback = Shift.Feedback(phase=phase, progress=progress)
+        if self.sent:
+            reference = self.sent[max(self.sent)]
+            feedback.clutch1_torque_nm = float(reference.clutch1[0])
+            feedback.clutch2_torque_nm = float(reference.clutch2[0])
+        goal_handle.publish_feedback(feedback)
 
     async def _execute_shift(self, goal_handle):
         goal = goal_handle.request
         result = Shift.Result(final_gear=self.scheduler.gear)
-        try:
-            self.scheduler.start_shift(goal.target_gear, goal.handover_time_s,
-                                       _PROFILE_NAMES[goal.profile], self.next_time_s)
-        except ScenarioError as exc:
+        problem = self._goal_problem(goal)
+        if problem is None:
+            try:
+                self.scheduler.start_shift(goal.target_gear, goal.handover_time_s,
+                                           _PROFILE_NAMES[goal.profile], self.next_time_s)
+            except ScenarioError as exc:
+                problem = str(exc)
+        if problem is not None:
+            self.get_logger().warn(f'shift goal to gear {goal.target_gear} aborted: {problem}')
             goal_handle.abort()
-            result.success, result.message = False, str(exc)
+            result.success, result.message = False, problem
             return result
+        # the shares as the shift starts: the off-going clutch still carries the torque
+        self._feedback(goal_handle, Shift.Feedback.PHASE_PREPARE, 0.0)
         future = Future()
         self.shift_goal = (goal_handle, future)
         figures = await future
         self.shift_goal = None
         result = _shift_result(figures, Shift.Result())
-        self._publish_shift_feedback_done(goal_handle, figures)
+        if figures['cancelled']:  # handed back: the original gear's clutch carries it again
+            self._feedback(goal_handle, Shift.Feedback.PHASE_PREPARE, 0.0)
+        else:
+            self._feedback(goal_handle, Shift.Feedback.PHASE_RELEASE, 1.0)
+            self._feedback(goal_handle, Shift.Feedback.PHASE_DONE, 1.0)
         if figures['cancelled']:
             goal_handle.canceled()
         else:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import yaml
 
-__all__ = ['PlantParams', 'ParameterError']
+__all__ = ['PHYSICS_DESCRIPTIONS', 'PlantParams', 'ParameterError']
 
 
 class ParameterError(ValueError):
@@ -129,3 +129,39 @@ class PlantParams:
     def to_dict(self) -> dict:
         """Plain mapping of every parameter."""
         return asdict(self)
+
+
+# What each value is, for the plant's parameter descriptors (`ros2 param describe`)
+PHYSICS_DESCRIPTIONS = {
+    'sample_time_s': 'sample period of the bench, s',
+    'i_max_a': 'largest coil current the current driver delivers, A',
+    'coil_resistance_ohm': 'coil resistance, ohm',
+    'coil_inductance_h': 'coil inductance (with the resistance: the L/R time constant), H',
+    'driver_time_constant_s': "current driver's own response time constant, s",
+    'supply_voltage_v': "current driver's supply: the fastest rise is set by it, V",
+    'freewheel_voltage_v': 'voltage across the freewheel diode when the coil current decays, V',
+    'magnetising_time_constant_s': 'lag of the magnetic field behind the coil current, s',
+    'field_saturation_a_m': 'field strength at which the MR fluid saturates, A/m',
+    'field_current_scale_a': 'coil current that gives a field of saturation scale, A',
+    'bouc_wen_a': 'Bouc-Wen hysteresis: weight of the hysteretic state in the field',
+    'bouc_wen_beta_per_a': 'Bouc-Wen hysteresis: beta (loop shape), 1/A',
+    'bouc_wen_gamma_per_a': 'Bouc-Wen hysteresis: gamma, below beta (loop shape), 1/A',
+    'rate_dependence': 'how much the loop widens with the rate of change of current (0: none)',
+    'rate_reference_a_s': 'current rate at which the rate dependence reaches its scale, A/s',
+    'volume_fraction': 'volume fraction of magnetic particles in the MR fluid',
+    'clutch1_capacity_nm': 'clutch 1 (gear 1) torque at a saturated field, N*m',
+    'clutch2_capacity_nm': 'clutch 2 (gear 2) torque at a saturated field, N*m',
+    'viscous_nm_s': 'viscous torque of the fluid per rad/s of slip, per clutch, N*m*s',
+    'drag_nm': 'drag torque of an unenergised clutch, N*m',
+    'planetary_ratio': 'planetary gear ratio k: gear 1 multiplies clutch 1 torque by 1 + k',
+    'planetary_efficiency': 'efficiency of the planetary gear, 0..1',
+    'slip_speed_rad_s': 'slip speed of the clutches on the locked bench, rad/s',
+    'slip_smoothing_rad_s': 'slip speed over which the friction sign is smoothed, rad/s',
+    'sensor_natural_frequency_rad_s': 'torque sensor and shaft: natural frequency, rad/s',
+    'sensor_damping': 'torque sensor and shaft: damping ratio',
+    'torque_noise_nm': 'torque sensor noise, standard deviation, N*m',
+    'torque_range_nm': 'torque sensor full range (+-), N*m',
+    'torque_bits': 'torque sensor resolution over its range, bits',
+    'current_noise_a': 'coil current sensor noise, standard deviation, A',
+    'current_lsb_a': 'coil current sensor resolution (one least significant bit), A',
+}

@@ -203,6 +203,17 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         assert result.torque_dip_nm < 8.0
         assert result.shift_time_s == pytest.approx(0.3, abs=0.01)
         assert feedback and any(0 < f.feedback.progress < 1 for f in feedback)
+        # #13 item 10: every phase is reported, in order, with the shares of the moment
+        phases = [f.feedback.phase for f in feedback]
+        P = Shift.Feedback
+        assert phases[0] == P.PHASE_PREPARE and phases[-2:] == [P.PHASE_RELEASE, P.PHASE_DONE]
+        assert set(phases[1:-2]) == {P.PHASE_HANDOVER}, phases
+        first, done = feedback[0].feedback, feedback[-1].feedback
+        assert first.clutch1_torque_nm == pytest.approx(40.0) and first.clutch2_torque_nm == 0
+        assert done.clutch1_torque_nm == 0 and done.clutch2_torque_nm == pytest.approx(40.0)
+        # a goal that cannot run is aborted with its reason, which ros2 action shows
+        again, _ = send_shift(g, client, 2)
+        assert not again.success and again.message == 'gear 2 is engaged already'
         statuses = [m.status for m in recorder.measurements.values()]
         assert not any(s & BenchMeasurement.STATUS_TIE_UP for s in statuses)
         assert g.spin_until(lambda: recorder.gear and recorder.gear[-1].state == 2, 10)
@@ -220,6 +231,21 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         assert recorder.truth[-1].clutch1_coil_current_a < 0.05
         assert recorder.measurements[recorder.last()].status & ~16 == 0  # no fault bits
         assert abs(recorder.measurements[recorder.last()].output_torque_nm - 40.0) < 5.0
+    finally:
+        g.close()
+
+
+def test_the_first_latched_gear_state_is_stamped_before_any_sample(ros_env, tmp_path):
+    """#13 item 10: it was stamped 0 (no sample clock yet)."""
+    g = Graph(ros_env, tmp_path)
+    try:
+        states = []
+        g.node.create_subscription(GearState, '/bench/gear_state', states.append, LATCHED_QOS)
+        g.start('shift_scheduler', 'shift_scheduler', params_files=['scheduler.yaml'])
+        assert g.spin_until(lambda: states, 30), g.logs()
+        stamp = states[0].header.stamp.sec + states[0].header.stamp.nanosec * 1e-9
+        assert abs(stamp - time.time()) < 60, stamp  # the node's clock, not 0
+        assert states[0].gear == 1 and not states[0].shift_active
     finally:
         g.close()
 

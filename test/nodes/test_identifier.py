@@ -102,6 +102,9 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
             ['reading', 'fitting']
         read = [f.feedback.messages_read for f in feedback if f.feedback.stage == 'reading']
         assert read[-1] >= len(EXCITATION) and read == sorted(read)  # messages read so far
+        # #13 item 10: the count stays in the later stages (it dropped back to 0)
+        every = [f.feedback.messages_read for f in feedback]
+        assert every == sorted(every) and every[-1] == read[-1], every
         assert g.spin_until(lambda: models, 10) and models[-1].model_id == result.model_ids[0]
         from_action = LinearModel.load(result.model_paths[0])
         # the same samples straight from the subscription give the same model

@@ -136,3 +136,15 @@ def test_shipped_config_matches_the_defaults():
 
     config = Path(__file__).resolve().parents[2] / 'config' / 'plant.yaml'
     assert PlantParams.from_yaml(config) == PlantParams()
+
+
+def test_every_physics_value_has_a_description_of_its_own():
+    """#13 item 10: the plant's descriptors said only 'bench physics: NAME'."""
+    from dataclasses import fields
+
+    from mrfdct_ros.plant.params import PHYSICS_DESCRIPTIONS, PlantParams
+
+    names = [f.name for f in fields(PlantParams)]
+    assert sorted(PHYSICS_DESCRIPTIONS) == sorted(names)
+    texts = list(PHYSICS_DESCRIPTIONS.values())
+    assert len(set(texts)) == len(texts) and all(len(t) > 15 for t in texts)
