@@ -6,6 +6,7 @@ while they are still starting.
 """
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -138,6 +139,89 @@ def test_a_ctrl_c_while_the_nodes_start_ends_them_cleanly(ros_env, tmp_path):
         output = launch.ctrl_c()
         print(f'[figure] Ctrl-C with {ready_at_ctrl_c} of {NODES} nodes ready')
         assert ready_at_ctrl_c < NODES, 'every node was up already: nothing tested\n' + output
+        assert_every_node_finished_cleanly(launch, output)
+    finally:
+        if launch.proc.poll() is None:
+            os.killpg(launch.proc.pid, signal.SIGKILL)
+        g.close()
+
+
+def run_ros2(env, *args, timeout=60):
+    return subprocess.run([ros2(), *args], env=dict(env, AMENT_PREFIX_PATH=sys.prefix),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
+    """#13's tests with the real tools on `ros2 launch mrfdct_ros sim.launch.py`.
+
+    action send_goal of a shift and of Identify on a sample bag (with feedback), param set of
+    an invalid value (refused with its reason), topic echo --once of every topic the package
+    publishes, interface show of every interface.
+    """
+    g = Graph(ros_env, tmp_path)
+    launch = Launch(g.env, 'sim.launch.py')
+    try:
+        samples = []
+        g.node.create_subscription(BenchMeasurement, '/bench/measurement',
+                                   lambda m: samples.append(m.sample_index), STREAM_QOS)
+        assert g.spin_until(lambda: len(samples) > 500, 90), ''.join(launch.lines)
+        # every topic the package publishes under /bench, and the diagnostics: echo --once,
+        # started first, so that the event topics (shift_results) get theirs from the shift
+        expected = {'/bench/measurement', '/bench/current_command', '/bench/torque_reference',
+                    '/bench/gear_state', '/bench/controller_state', '/bench/shift_results',
+                    '/bench/models', '/diagnostics'}
+        deadline = time.monotonic() + 60
+        while True:  # a new participant discovers the graph over a few seconds
+            listed = run_ros2(g.env, 'topic', 'list', '-v', '--no-daemon',
+                              '--spin-time', '5').stdout
+            published = listed.split('Subscribed topics:')[0]
+            topics = {t: k for t, k in re.findall(r'\* (/\S+) \[(\S+)\]', published)
+                      if t.startswith('/bench/') or t == '/diagnostics'}
+            if expected <= set(topics) or time.monotonic() > deadline:
+                break
+        assert expected <= set(topics), listed
+        echoes = {t: subprocess.Popen([ros2(), 'topic', 'echo', '--once', t, kind],
+                                      env=dict(g.env, AMENT_PREFIX_PATH=sys.prefix),
+                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True) for t, kind in topics.items()}
+        # the echoes subscribe (14 processes starting on 2 cores: seconds); shift_results
+        # has no other reader, and its one message comes with the shift
+        assert g.spin_until(lambda: g.node.count_subscribers('/bench/shift_results') > 0, 60)
+        g.spin_until(lambda: False, 2.0)  # and the scheduler matches it
+        shift = run_ros2(g.env, 'action', 'send_goal', '--feedback', '/bench/shift',
+                         'mrfdct_interfaces/action/Shift',
+                         '{target_gear: 2, handover_time_s: 0.3, profile: 1}', timeout=120)
+        assert 'Goal accepted' in shift.stdout and 'success: true' in shift.stdout, shift.stdout
+        assert 'phase: 1' in shift.stdout and 'Goal finished with status: SUCCEEDED' in \
+            shift.stdout, shift.stdout
+        bag = REPO / 'bags' / 'gear1_excitation'
+        goal = (f"{{bag_paths: ['{bag}'], spec_yaml: 'spec: gear1_forward_paper', "
+                f"output_directory: '{tmp_path / 'models'}'}}")
+        identify = run_ros2(g.env, 'action', 'send_goal', '--feedback', '/bench/identify',
+                            'mrfdct_interfaces/action/Identify', goal, timeout=180)
+        assert 'stage: reading' in identify.stdout and 'success: true' in identify.stdout, \
+            identify.stdout + identify.stderr
+        refused = run_ros2(g.env, 'param', 'set', '/bench/driver', 'torque_gain', '0.0')
+        assert 'Setting parameter failed: torque_gain: 0.0 is outside' in refused.stderr, \
+            refused.stdout + refused.stderr
+        silent = {}
+        for topic, echo in echoes.items():
+            try:
+                out = echo.communicate(timeout=60)[0]
+            except subprocess.TimeoutExpired:
+                echo.kill()
+                out = echo.communicate()[0]
+            if echo.returncode != 0 or '---' not in out:
+                silent[topic] = out[-300:]
+        assert not silent, silent
+        print(f'[figure] ros2 topic echo --once answered on {len(topics)} topics: '
+              f'{sorted(topics)}')
+        interfaces = run_ros2(g.env, 'interface', 'package', 'mrfdct_interfaces').stdout.split()
+        assert len(interfaces) == 14, interfaces
+        for name in interfaces:
+            shown = run_ros2(g.env, 'interface', 'show', name)
+            assert shown.returncode == 0 and shown.stdout.strip(), (name, shown.stderr)
+        output = launch.ctrl_c()
         assert_every_node_finished_cleanly(launch, output)
     finally:
         if launch.proc.poll() is None:
