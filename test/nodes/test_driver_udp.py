@@ -51,7 +51,16 @@ def bench_graph(ros_env, tmp_path, request):
 
 
 def diag_values(diagnostics):
-    return {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    """The values of the driver's newest status on /diagnostics.
+
+    Only the driver's: a fresh-clone run once had a newest /diagnostics message without the
+    driver's udp keys (another publisher on the topic), and the lookup raised KeyError.
+    """
+    for array in reversed(list(diagnostics)):
+        for status in array.status:
+            if status.name == 'mrfdct_ros: driver':
+                return {kv.key: kv.value for kv in status.values}
+    return {}
 
 
 def command_for(g, pub, value, seconds):
@@ -74,7 +83,7 @@ def test_normal_exchange(bench_graph):
     assert measurements[-1].output_torque_nm == pytest.approx(10 + 30 * 1.2, abs=1e-4)
     seqs = [c.sequence for c in bench.commands]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
-    assert g.spin_until(lambda: diagnostics and diag_values(diagnostics)['faults'] == 'none', 5)
+    assert g.spin_until(lambda: diag_values(diagnostics).get('faults') == 'none', 5)
 
 
 @pytest.mark.parametrize('bench_graph', [{'keepalive_period_s': 0.05}], indirect=True)
@@ -109,8 +118,8 @@ def test_lost_and_reordered_datagrams(bench_graph):
     command_for(g, pub, 0.8, 1.5)
     indices = [m.sample_index for m in measurements]
     assert indices == sorted(set(indices)), 'old datagrams must be dropped'
-    assert g.spin_until(lambda: diagnostics and int(diag_values(diagnostics)['udp_lost']) > 10
-                        and int(diag_values(diagnostics)['udp_reordered']) > 10, 5)
+    assert g.spin_until(lambda: int(diag_values(diagnostics).get('udp_lost', 0)) > 10
+                        and int(diag_values(diagnostics).get('udp_reordered', 0)) > 10, 5)
     assert diag_values(diagnostics)['faults'] == 'none'
     assert bench.commands[-1].clutch1_current_a == pytest.approx(0.8, abs=1e-6)
 
@@ -123,7 +132,7 @@ def test_corrupt_checksums_are_dropped_and_end_in_a_feedback_fault(bench_graph):
     count = len(measurements)
     command_for(g, pub, 1.0, 1.0)
     assert len(measurements) == count  # nothing corrupt got through
-    assert g.spin_until(lambda: diagnostics and int(diag_values(diagnostics)['udp_bad']) > 50, 5)
+    assert g.spin_until(lambda: int(diag_values(diagnostics).get('udp_bad', 0)) > 50, 5)
     # corrupt feedback is no feedback: the stale-feedback fault drives zero
     assert 'feedback' in diag_values(diagnostics)['faults']
     assert bench.commands[-1].clutch1_current_a == 0.0
@@ -162,8 +171,8 @@ def test_a_stall_of_the_driver_itself_is_not_a_bench_fault(bench_graph):
     finally:
         os.kill(driver.pid, signal.SIGCONT)
     command_for(g, pub, 1.0, 0.5)
-    assert g.spin_until(lambda: diagnostics and float(diag_values(diagnostics)['longest_stall_s'])
-                        > 0, 5), g.logs()
+    assert g.spin_until(lambda: float(diag_values(diagnostics).get('longest_stall_s', 0)) > 0,
+                        5), g.logs()
     values = diag_values(diagnostics)
     stamps = [c.stamp_ns for c in bench.commands]
     gap_s = max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) / 1e9
@@ -183,7 +192,7 @@ def test_a_stray_far_ahead_sequence_number_is_resynchronised(bench_graph):
     command_for(g, pub, 1.0, 1.0)
     # the documented rule: 20 consecutive refused datagrams in sequence resynchronise
     assert len(measurements) > count + 100, 'feedback did not come back without a reset'
-    assert g.spin_until(lambda: diagnostics and diag_values(diagnostics)['udp_resyncs'] == '1',
+    assert g.spin_until(lambda: diag_values(diagnostics).get('udp_resyncs') == '1',
                         5), str(diag_values(diagnostics))
     assert 'resynchronised' in g.logs()
 
@@ -221,7 +230,7 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
 
     g, bench, measurements, diagnostics, pub = bench_graph
     command_for(g, pub, 0.5, 0.5)
-    assert g.spin_until(lambda: diagnostics and 'udp_bad' in diag_values(diagnostics), 5)
+    assert g.spin_until(lambda: 'udp_bad' in diag_values(diagnostics), 5)
     bad_before = int(diag_values(diagnostics)['udp_bad'])
     first = len(bench.commands)
     started = time.monotonic()
