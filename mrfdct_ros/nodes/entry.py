@@ -35,36 +35,19 @@ def _run(module: str, args=None):
             signal.signal(signum, signal.SIG_IGN)
 
 
-def plant(args=None):
-    """`ros2 run mrfdct_ros plant`."""
-    return _run('plant', args)
+def _entry(module: str):
+    def main(args=None):
+        return _run(module, args)
+
+    main.__name__ = main.__qualname__ = module
+    main.__doc__ = f'`ros2 run mrfdct_ros {module}`.'
+    return main
 
 
-def driver(args=None):
-    """`ros2 run mrfdct_ros driver`."""
-    return _run('driver', args)
-
-
-def torque_controller(args=None):
-    """`ros2 run mrfdct_ros torque_controller`."""
-    return _run('torque_controller', args)
-
-
-def shift_scheduler(args=None):
-    """`ros2 run mrfdct_ros shift_scheduler`."""
-    return _run('shift_scheduler', args)
-
-
-def dmdc_identifier(args=None):
-    """`ros2 run mrfdct_ros dmdc_identifier`."""
-    return _run('dmdc_identifier', args)
-
-
-def excitation(args=None):
-    """`ros2 run mrfdct_ros excitation`."""
-    return _run('excitation', args)
-
-
-def composed(args=None):
-    """`ros2 run mrfdct_ros composed`."""
-    return _run('composed', args)
+plant = _entry('plant')
+driver = _entry('driver')
+torque_controller = _entry('torque_controller')
+shift_scheduler = _entry('shift_scheduler')
+dmdc_identifier = _entry('dmdc_identifier')
+excitation = _entry('excitation')
+composed = _entry('composed')
