@@ -73,13 +73,20 @@ def test_action_crosses_processes(graph, name):
     assert spin_until(executor, lambda: sub.get_publisher_count() > 0, 30.0)
     feedback = []
     goal = fill(cls.Goal(), seed=6)
-    future = client.send_goal_async(goal, feedback_callback=feedback.append)
-    assert spin_until(executor, future.done, 30.0)
-    handle = future.result()
-    assert handle.accepted
-    result_future = handle.get_result_async()
-    assert spin_until(executor, result_future.done, 30.0)
-    assert spin_until(executor, lambda: goals and feedback, 10.0)
+    # Feedback and the goal echo are volatile topics, and server_is_ready() and our side's
+    # publisher count do not say that the server's writers have matched our readers yet:
+    # a loaded run lost the first goal's feedback. So goals go out until one of each came
+    # back, as the messages above are published until their copy comes back.
+    for _ in range(5):
+        future = client.send_goal_async(goal, feedback_callback=feedback.append)
+        assert spin_until(executor, future.done, 30.0)
+        handle = future.result()
+        assert handle.accepted
+        result_future = handle.get_result_async()
+        assert spin_until(executor, result_future.done, 30.0)
+        if spin_until(executor, lambda: goals and feedback, 2.0):
+            break
+    assert goals and feedback, (len(goals), len(feedback))
     assert to_plain(goals[0]) == to_plain(goal)
     assert to_plain(feedback[0].feedback) == to_plain(fill(cls.Feedback(), FEEDBACK_SEED))
     assert to_plain(result_future.result().result) == to_plain(fill(cls.Result(), RESULT_SEED))

@@ -28,14 +28,17 @@ __all__ = ['NODE_CLASSES', 'main']
 def _classes() -> dict:
     from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
     from mrfdct_ros.nodes.driver import DriverNode
+    from mrfdct_ros.nodes.excitation import ExcitationNode
     from mrfdct_ros.nodes.plant import PlantNode
     from mrfdct_ros.nodes.shift_scheduler import ShiftSchedulerNode
     from mrfdct_ros.nodes.torque_controller import TorqueControllerNode
     return {'plant': PlantNode, 'driver': DriverNode, 'torque_controller': TorqueControllerNode,
-            'shift_scheduler': ShiftSchedulerNode, 'dmdc_identifier': DmdcIdentifierNode}
+            'shift_scheduler': ShiftSchedulerNode, 'excitation': ExcitationNode,
+            'dmdc_identifier': DmdcIdentifierNode}
 
 
-NODE_CLASSES = ('plant', 'driver', 'torque_controller', 'shift_scheduler', 'dmdc_identifier')
+NODE_CLASSES = ('plant', 'driver', 'torque_controller', 'shift_scheduler', 'excitation',
+                'dmdc_identifier')
 
 
 class _Parser(argparse.ArgumentParser):

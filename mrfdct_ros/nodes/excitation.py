@@ -47,9 +47,9 @@ def _validate(values: dict) -> str | None:
 class ExcitationNode(Node):
     """Plays current programs, one command per measured sample."""
 
-    def __init__(self):
+    def __init__(self, **node_options):
         """Declare parameters, load the programs, wire topics and services."""
-        super().__init__('excitation', allow_undeclared_parameters=True)
+        super().__init__('excitation', allow_undeclared_parameters=True, **node_options)
         self._specs = _parameter_specs()
         declare_parameters(self, self._specs, self._validate_and_apply)
         values = parameter_values(self, self._specs)  # the first validation set self.enabled

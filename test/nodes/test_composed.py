@@ -10,7 +10,7 @@ pytest.importorskip('rclpy')
 
 @pytest.mark.parametrize(('arguments', 'message'), [
     (['--nodes', 'driver,nope'], "error: composed: --nodes: 'driver,nope': each of plant, "
-     'driver, torque_controller, shift_scheduler, dmdc_identifier at most once'),
+     'driver, torque_controller, shift_scheduler, excitation, dmdc_identifier at most once'),
     (['--nodes', 'driver,driver'], "error: composed: --nodes: 'driver,driver': each of"),
     (['--nodes', 'driver', '--params', 'plant=p.yaml'],
      "error: composed: --params 'plant=p.yaml': expected NODE=FILE with NODE one of --nodes"),

@@ -209,22 +209,30 @@ def test_the_bench_status_field_reaches_the_diagnostics(bench_graph):
     assert diag_values(diagnostics)['bench_status'] == '0x00000005'
 
 
+# Paced at FLOOD_RATE (3x the driver's read bound of 16 000/s), not as fast as one process can
+# send: flat out, the sender was one more CPU hog, and under two CPU burners the OS then left
+# the driver unscheduled for 75 ms, whatever it did with the datagrams.
+FLOOD_COUNT, FLOOD_RATE = 100_000, 50_000
 FLOOD = """
 import socket, sys, time
-target, sent, started = ('127.0.0.1', int(sys.argv[1])), 0, time.monotonic()
+target, count, rate = ('127.0.0.1', int(sys.argv[1])), int(sys.argv[2]), float(sys.argv[3])
+sent, started = 0, time.monotonic()
 with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as flood:
-    while sent < 150_000 and time.monotonic() - started < 3.0:
-        try:
-            flood.sendto(b'garbage datagram', target)
-        except OSError:
-            pass
-        sent += 1
+    while sent < count and time.monotonic() - started < 2.0 * count / rate:
+        due = min(count, int((time.monotonic() - started) * rate) + 100)
+        while sent < due:
+            try:
+                flood.sendto(b'garbage datagram', target)
+            except OSError:
+                pass
+            sent += 1
+        time.sleep(0.001)
 print(sent, time.monotonic() - started)
 """
 
 
 def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
-    """150 000 bad datagrams as fast as one process sends them, to 127.0.0.1 only."""
+    """100 000 bad datagrams at 50 000/s, to 127.0.0.1 only."""
     import subprocess
     import sys
 
@@ -234,7 +242,8 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     bad_before = int(diag_values(diagnostics)['udp_bad'])
     first = len(bench.commands)
     started = time.monotonic()
-    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(g.driver_port)],
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(g.driver_port), str(FLOOD_COUNT),
+                              str(FLOOD_RATE)],
                              stdout=subprocess.PIPE, text=True)
     while flood.poll() is None:
         command_for(g, pub, 0.5, 0.05)
@@ -250,11 +259,12 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, the driver '
           f'read {read} in {elapsed_s:.2f} s, largest gap between command datagrams '
           f'{gap_ms:.1f} ms (keep-alive: 7.5 ms)')
-    assert int(sent) == 150_000
+    assert int(sent) == FLOOD_COUNT
     assert read > 1000
     # The bound itself: at most 32 datagrams per 2 ms period (16 000/s), and one period's
-    # worth at once. Unbounded, the driver read 61 000-75 000 of this flood (180 000/s or
-    # more); bounded per batch only, a thread running late on a loaded machine read 55 517.
+    # worth at once. Unbounded, the driver read all 100 000 of this flood (and 61 000-75 000
+    # of 150 000 sent flat out at 180 000/s or more); bounded per batch only, a thread running
+    # late on a loaded machine read 55 517 of those.
     assert read <= 32 * 500 * elapsed_s + 32
     # The bench controller zeroes its coils after 50 ms without a command: the stream must
     # never pause that long (7.5-10 ms measured, bounded or not, since the commands go out

@@ -218,9 +218,14 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
               f'{sorted(topics)}')
         interfaces = run_ros2(g.env, 'interface', 'package', 'mrfdct_interfaces').stdout.split()
         assert len(interfaces) == 14, interfaces
-        for name in interfaces:
-            shown = run_ros2(g.env, 'interface', 'show', name)
-            assert shown.returncode == 0 and shown.stdout.strip(), (name, shown.stderr)
+        # side by side: fourteen CLI start-ups one after another took 14 s
+        shows = {name: subprocess.Popen([ros2(), 'interface', 'show', name],
+                                        env=dict(g.env, AMENT_PREFIX_PATH=sys.prefix),
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True) for name in interfaces}
+        for name, show in shows.items():
+            out, err = show.communicate(timeout=120)
+            assert show.returncode == 0 and out.strip(), (name, err)
         output = launch.ctrl_c()
         assert_every_node_finished_cleanly(launch, output)
     finally:

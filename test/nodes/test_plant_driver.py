@@ -245,8 +245,13 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
     g.node.create_subscription(DiagnosticArray, '/diagnostics', lambda a: shifting.extend(
         kv.value == 'true' for st in a.status for kv in st.values
         if kv.key == 'shift_active'), 10)
-    gear.publish(GearState(state=GearState.STATE_UPSHIFTING, gear=1, target_gear=2,
-                           shift_active=True))
+    announcement = GearState(state=GearState.STATE_UPSHIFTING, gear=1, target_gear=2,
+                             shift_active=True)
+    gear.publish(announcement)
+    # Re-announced as the scheduler does during a shift: one announcement holds for
+    # max_shift_announcement_s (2 s) of sample time only, and on a loaded machine the wait
+    # for the diagnostics below plus 300 samples took longer (tie-up latched again).
+    g.node.create_timer(0.1, lambda: gear.publish(announcement))
     # the driver has the announcement before the reset (a fixed 0.3 s was too short for a
     # loaded machine: the tie-up latched again before the announcement arrived)
     assert g.spin_until(lambda: shifting and shifting[-1], 30), g.logs()
