@@ -23,7 +23,7 @@ INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/a
 PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py setup.cfg package.xml \
 	$(wildcard config/*.yaml config/data/*.yaml config/*.xml launch/*.py resource/*) $(INTERFACE_SOURCES)
 
-.PHONY: setup ros2-cli test lint bench demo bags clean
+.PHONY: setup ros2-cli test lint bench demo bags mutation clean
 
 setup: $(STAMPS)/package
 
@@ -93,5 +93,13 @@ bench: setup
 	mkdir -p out/bench
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
 
+# Mutation testing (#17), a routine check outside `make test`: mutmut over driver/, control/
+# and ident/dmdc.py with their unit tests (setup.cfg [mutmut]), then the score per module.
+mutation: setup
+	$(PY) -m pip install --quiet -r requirements/mutation.txt
+	rm -rf mutants && mkdir -p out
+	$(VENV)/bin/mutmut run --max-children 2 > out/mutmut.log 2>&1 || { tail -20 out/mutmut.log; exit 1; }
+	$(PY) bench/mutation_report.py
+
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out mutants

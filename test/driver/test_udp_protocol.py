@@ -63,3 +63,67 @@ def test_sequence_filter_resynchronises_after_a_run_of_old_datagrams_in_sequence
     h = SequenceFilter()
     h.accept(1000)
     assert not any(h.accept(k * 7 % 900) for k in range(100)) and h.resyncs == 0
+
+
+def test_sequence_filter_counts_exactly_and_halves_the_ring_at_2_31():
+    from mrfdct_ros.driver.udp_protocol import SequenceFilter
+
+    f = SequenceFilter()
+    assert (f.last, f.accepted, f.dropped_old, f.lost, f.resyncs) == (None, 0, 0, 0, 0)
+    assert f.accept(7) and (f.last, f.accepted, f.lost) == (7, 1, 0)  # the first is no loss
+    assert f.accept(7 + 0x7FFFFFFF)  # 2^31 - 1 ahead: still new, all between lost
+    assert f.lost == 0x7FFFFFFE and f.accepted == 2
+    assert not f.accept(7 + 0x7FFFFFFF + 0x80000000)  # exactly 2^31 ahead: old
+    assert not f.accept(7 + 0x7FFFFFFF)               # a duplicate: old
+    assert f.dropped_old == 2 and f.accepted == 2 and f.last == 7 + 0x7FFFFFFF
+    w = SequenceFilter()
+    assert w.accept(0xFFFFFFFE) and w.accept(0x00000001)  # across the wrap: 2 lost
+    assert w.lost == 2 and w.last == 1
+
+
+def test_a_resync_loses_nothing_and_an_accepted_datagram_ends_a_refused_run():
+    from mrfdct_ros.driver.udp_protocol import SequenceFilter
+
+    run = SequenceFilter.RESYNC_RUN
+    f = SequenceFilter()
+    f.accept(5000)
+    for k in range(run - 1):  # a restarted bench counting from 0: old, but in sequence
+        assert not f.accept(k)
+    assert f.accept(run - 1) and f.resyncs == 1 and f.last == run - 1
+    assert f.lost == 0 and f.dropped_old == run
+    assert f.accept(run) and f.lost == 0
+    g = SequenceFilter()
+    g.accept(5000)
+    for k in range(run - 1):
+        assert not g.accept(k)
+    assert g.accept(5001)  # the old bench answers again: the refused run is over
+    for k in range(run - 1, 2 * run - 2):  # 19 more in sequence do not resync on their own
+        assert not g.accept(k)
+    assert g.resyncs == 0
+    assert g.accept(2 * run - 2) and g.resyncs == 1  # the 20th of the new run does
+
+
+def test_a_bad_datagram_is_named_by_its_kind():
+    from mrfdct_ros.driver.udp_protocol import (
+        COMMAND_SIZE,
+        FEEDBACK_SIZE,
+        ProtocolError,
+        decode_command,
+        decode_feedback,
+    )
+
+    with pytest.raises(ProtocolError, match=f'^command: 3 bytes, expected {COMMAND_SIZE}$'):
+        decode_command(b'abc')
+    with pytest.raises(ProtocolError, match=f'^feedback: 3 bytes, expected {FEEDBACK_SIZE}$'):
+        decode_feedback(b'abc')
+
+
+def test_every_resync_is_counted():
+    from mrfdct_ros.driver.udp_protocol import SequenceFilter
+
+    f = SequenceFilter()
+    f.accept(10_000)
+    for restart in (1, 2):  # the bench restarts twice, counting from 0 each time
+        for k in range(SequenceFilter.RESYNC_RUN):
+            f.accept(k)
+        assert f.resyncs == restart
