@@ -46,7 +46,6 @@ class InverseFeedforward:
         """Start from the model's steady state for a zero reference."""
         self.model = model
         self.channel = model.spec.inputs[0].channel
-        self.n_lagged = len(feat.lagged_features(model.spec))
         self.offset_decay = math.exp(-model.spec.dt_s / HOT_SWAP_BLEND_S)
         self.reset()
 

@@ -25,6 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from mrfdct_ros.nodes.entry import STOP
 from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
@@ -287,10 +288,13 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
     thirty with the events executor (a take error, a double shutdown, or a hang).
     """
     # Installed before rclpy.init: a signal from here on stops the process through the same
-    # clean path, also while the nodes are still being created.
-    stop = threading.Event()
+    # clean path, also while the nodes are still being created. The event is the one the
+    # entry point's handler set during the imports: a Ctrl-C then stops before rclpy starts.
+    stop = STOP
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    if stop.is_set():
+        return
     use_fastdds_profiles()
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

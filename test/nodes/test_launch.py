@@ -59,12 +59,16 @@ class Launch:
         os.killpg(self.proc.pid, signal.SIGINT)
         try:
             self.proc.wait(timeout=timeout)
-        finally:
-            if self.proc.poll() is None:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
+        except subprocess.TimeoutExpired:
+            pass
+        hung = self.proc.poll() is None
+        if hung:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
         self.reader.join(timeout=10)
-        return ''.join(self.lines)
+        output = ''.join(self.lines)
+        assert not hung, f'ros2 launch still running {timeout} s after Ctrl-C:\n{output}'
+        return output
 
 
 def assert_every_node_finished_cleanly(launch, output):
