@@ -1,5 +1,6 @@
 """Closed loop over DDS (lockstep): plant, driver, torque controller and shift scheduler."""
 
+import dataclasses
 import os
 import time
 
@@ -271,6 +272,16 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         wrong.gear = 2  # claims gear 2, but the model file says gear 1
         models_pub.publish(wrong)
         assert g.spin_until(lambda: 'keeps its model' in g.logs(), 20), g.logs()
+        # an unstable inverse model (A scaled to spectral radius 1.01) is refused too (#17)
+        kept_id = states[-1].model_id
+        scale = 1.01 / gear1.spectral_radius
+        unstable = dataclasses.replace(gear1, model_id='gear1_unstable', a=gear1.a * scale,
+                                       bank=[(a * scale, b) for a, b in gear1.bank])
+        models_pub.publish(model_to_msg(unstable, StateSpaceModel, ModelFit, Time))
+        assert g.spin_until(lambda: 'gear1_unstable: unstable (spectral radius 1.0100)' in
+                            g.logs(), 20), g.logs()
+        g.spin_until(lambda: False, 0.3)
+        assert states[-1].model_id == kept_id != 'gear1_unstable'
         before = states[-1].clutch1_command_a
         gear1.model_id = 'gear1_hot_swapped'
         models_pub.publish(model_to_msg(gear1, StateSpaceModel, ModelFit, Time))
