@@ -30,9 +30,9 @@ def _parser() -> argparse.ArgumentParser:
                         help='plant on the wall clock instead of lockstep (figures then vary '
                              'with the machine load)')
     parser.add_argument('--composed', action='store_true',
-                        help='plant, driver, shift scheduler, torque controller and '
-                             'excitation in one process and executor (`composed`) instead '
-                             'of five: the same figures, a faster loop')
+                        help='plant, driver, shift scheduler and torque controller in one '
+                             'process and executor (`composed`) instead of four: the same '
+                             'figures, a faster loop')
     parser.add_argument('--plant', choices=sorted(PROFILES), default=DEFAULT_PROFILE,
                         help='plant profile (default: %(default)s, calibrated against the '
                              'paper; hysteretic: the stress case), docs/plant_calibration.md')
@@ -44,9 +44,11 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-# the nodes of the 1 kHz loop (the excitation node closes it during the identification
-# experiments), which --composed runs in one process; the recorder keeps its own
-_LOOP_NODES = ('plant', 'driver', 'shift_scheduler', 'torque_controller', 'excitation')
+# the nodes of the 1 kHz loop, which --composed runs in one process. Not the excitation node
+# (`composed` can host it): with it the experiments' loop ran so fast that, under two CPU
+# burners, the recorder in its own process fell over a second behind and its capture lost
+# 2701 of 12042 messages.
+_LOOP_NODES = ('plant', 'driver', 'shift_scheduler', 'torque_controller')
 
 
 def _interrupt(signum, frame):

@@ -52,15 +52,15 @@ def demo(demo_pair):
 def test_two_quick_runs_repeat_every_figure_to_the_bit(demo_pair):
     """Issue #11 item 5: the bench is held between runs, so each starts on a sample index.
 
-    The second run is composed (#14): one process for the loop (plant, driver, scheduler,
-    controller and excitation) gives the same figures.
+    The second run is composed (#14): one process for the loop (plant, driver, scheduler and
+    controller) gives the same figures.
     """
     started = [re.search(r'started ([^(\n]*) \(logs', stdout).group(1).split(', ')
                for _, stdout, _ in demo_pair]
     assert sorted(started[0]) == ['dmdc_identifier', 'driver', 'excitation', 'plant',
                                   'shift_scheduler', 'torque_controller'], started[0]
-    # the loop, with the excitation node that closes it in the experiments, in one process
-    assert sorted(started[1]) == ['composed', 'dmdc_identifier'], started[1]
+    # the loop's four nodes in one process; the excitation node and the recorder on their own
+    assert sorted(started[1]) == ['composed', 'dmdc_identifier', 'excitation'], started[1]
     first, second = (repeatable_figures(results) for _, _, results in demo_pair)
     assert len(first) > 250  # fits, model digests, every RMSE, every shift figure
     assert sum(k.endswith('coefficients_sha256') for k in first) == 10

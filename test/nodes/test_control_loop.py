@@ -122,20 +122,18 @@ def test_feedforward_carries_the_load_over_dds(ros_env, tmp_path, model_dir):
 
 
 def autostart_run(env, log_dir, model_dir, steps, composed=False, check=None):
-    # Composed, the loop is matched within its process at once and would run ahead of this
-    # process's recorder: the plant is held at step 0 until the recorder has it. (Processes
-    # start one by one, and the loop waits at step 0 for the last of them.)
+    # The plant is held at step 0 until this process's recorder has it. Composed, the loop
+    # is matched within its process at once and would run ahead of the recorder; with
+    # processes, under two CPU burners the recorder matched late too (657 of 1501 samples).
     g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'},
-                              composed=composed,
-                              plant_params={'lockstep_hold_at_index': 0} if composed else None)
+                              composed=composed, plant_params={'lockstep_hold_at_index': 0})
     try:
-        if composed:
-            assert g.spin_until(lambda: 0 in recorder.measurements, 60), g.logs()
-            client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
-            release = g.call(client, SetParameters.Request(parameters=[Parameter(
-                name='lockstep_hold_at_index', value=ParameterValue(
-                    type=ParameterType.PARAMETER_INTEGER, integer_value=-1))]))
-            assert release.results[0].successful, release.results[0].reason
+        assert g.spin_until(lambda: 0 in recorder.measurements, 60), g.logs()
+        client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
+        release = g.call(client, SetParameters.Request(parameters=[Parameter(
+            name='lockstep_hold_at_index', value=ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=-1))]))
+        assert release.results[0].successful, release.results[0].reason
         assert g.spin_until(lambda: recorder.last() >= steps, 120), g.logs()
         if check:
             check(g)
