@@ -38,10 +38,8 @@ def _run(module: str, args=None):
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, _request_stop)
     try:
-        node_module = importlib.import_module(f'mrfdct_ros.nodes.{module}')
-        if STOP.is_set():  # asked to stop while starting: nothing has started, nothing to stop
-            return 0
-        return node_module.main(args)
+        # run_nodes returns at once if STOP was set meanwhile: nothing has started then
+        return importlib.import_module(f'mrfdct_ros.nodes.{module}').main(args)
     finally:
         # Python puts back the default handlers as it shuts down (not an ignored signal), and
         # tearing down DDS takes a moment: launch's second SIGINT, landing then, killed the

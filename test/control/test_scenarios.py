@@ -54,19 +54,16 @@ def test_a_sine_group_settles_at_its_start_then_plays_in_its_gear(tmp_path):
 
 def test_steps_and_ramps_with_and_without_their_defaults(tmp_path):
     built = scenarios(tmp_path)
-    assert [plain(s) for s in built['step_up'].segments] == expected(
-        Segment(0.25, 1, refs.Constant(5.0), label='settle'),
-        Segment(2.0, 1, refs.SmoothStep(5.0, 45.0, 0.1, delay_s=0.2), label='step'))
-    assert [plain(s) for s in built['step_plain'].segments] == expected(
-        Segment(0.25, 1, refs.Constant(0.0), label='settle'),
-        Segment(1.5, 1, refs.SmoothStep(0.0, 30.0, 0.02, delay_s=0.5), label='step'))
-    assert [plain(s) for s in built['ramp_down'].segments] == expected(
-        Segment(0.25, 2, refs.Constant(60.0), label='settle'),
-        Segment(2.0, 2, refs.Ramp(60.0, 20.0, 80.0, delay_s=0.3), label='ramp'))
-    assert [plain(s) for s in built['ramp_plain'].segments] == expected(
-        Segment(0.25, 1, refs.Constant(0.0), label='settle'),
-        Segment(1.0, 1, refs.Ramp(0.0, 10.0, 20.0, delay_s=0.5), label='ramp'))
-    for name in ('step_up', 'step_plain', 'ramp_down', 'ramp_plain'):
+    cases = {  # name: (gear, settle torque, the trajectory with its defaults filled in)
+        'step_up': (1, 5.0, 2.0, refs.SmoothStep(5.0, 45.0, 0.1, delay_s=0.2), 'step'),
+        'step_plain': (1, 0.0, 1.5, refs.SmoothStep(0.0, 30.0, 0.02, delay_s=0.5), 'step'),
+        'ramp_down': (2, 60.0, 2.0, refs.Ramp(60.0, 20.0, 80.0, delay_s=0.3), 'ramp'),
+        'ramp_plain': (1, 0.0, 1.0, refs.Ramp(0.0, 10.0, 20.0, delay_s=0.5), 'ramp')}
+    for name, (gear, start, duration, trajectory, label) in cases.items():
+        assert [plain(s) for s in built[name].segments] == expected(
+            Segment(0.25, gear, refs.Constant(start), label='settle'),
+            Segment(duration, gear, trajectory, label=label)), name
+    for name in cases:
         assert built[name].paper_rmse_nm is None and built[name].evaluate_from_s == 0.25
 
 
