@@ -175,7 +175,7 @@ def _run(args, env: dict, domain: int) -> int:
             bench.health = None
             bench.close()
         rclpy.try_shutdown(context=context)
-        codes = {p.name: processes.stop(p) for p in procs}
+        codes = dict(zip((p.name for p in procs), processes.stop_all(procs), strict=True))
         bad = {name: c for name, c in codes.items() if c not in (0, -2)}
         if bad and code == 0:
             print(f'demo failed: nodes did not shut down cleanly: {bad}', file=sys.stderr)

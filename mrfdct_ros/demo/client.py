@@ -241,18 +241,21 @@ class BenchClient:
                                                else self.held_at + 1))
         if not reply.success:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
-        if 'not yet matched' in reply.message:
+        if 'not yet matched' in reply.message or 'no publisher yet' in reply.message:
             raise DemoError(f'capture to {bag_path}: {reply.message}')
 
     def stop_capture(self) -> int:
-        """Close the running capture; the number of messages written."""
-        if self.held_at is not None:
-            # The held step's messages are all published, but on a loaded machine some are
-            # still on their way to the recorder: give them a second (the bench is held, so
-            # waiting changes nothing), or a busy run's bag ends a sample short.
-            self.spin_for(0.5)
-        reply = self.call(StopCapture, 'stop_capture', StopCapture.Request())
+        """Close the running capture; the number of messages written.
+
+        Held, the held step's messages are all published, but on a loaded machine some are
+        still on their way to the recorder: it waits until it has that sample (the bench is
+        held, so waiting changes nothing), or a busy run's bag would end a sample short.
+        """
+        reply = self.call(StopCapture, 'stop_capture', StopCapture.Request(
+            until_sample_index=0 if self.held_at is None else self.held_at))
         if not reply.success:
+            raise DemoError(f'stop capture: {reply.message}')
+        if 'had not reached' in reply.message:
             raise DemoError(f'stop capture: {reply.message}')
         return int(reply.messages_written)
 

@@ -6,9 +6,11 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-__all__ = ['composed_command', 'log_text', 'node_command', 'start', 'stop', 'venv_executable']
+__all__ = ['composed_command', 'log_text', 'node_command', 'start', 'stop', 'stop_all',
+           'venv_executable']
 
 
 def venv_executable(package, name):
@@ -38,6 +40,26 @@ def stop(proc, timeout=10.0):
             proc.wait()
     proc.log.close()
     return proc.returncode
+
+
+def stop_all(procs, timeout=10.0) -> list[int]:
+    """stop() for several processes at once: SIGINT to all, then wait; their exit codes.
+
+    Each node takes about a quarter of a second to leave; one after the other, a graph of
+    six took a second and a half.
+    """
+    for proc in procs:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for proc in procs:
+        try:
+            proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        proc.log.close()
+    return [proc.returncode for proc in procs]
 
 
 def log_text(proc):

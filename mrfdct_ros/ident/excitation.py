@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from scipy.signal import lfilter
 
 __all__ = ['CurrentProgram', 'ProgramError', 'excitation_current', 'load_programs',
            'sine_current']
@@ -27,6 +26,8 @@ def excitation_current(duration_s: float, dt_s: float = 0.001, seed: int = 1,
     Levels cover the operating range and the chirp the frequencies of interest, so a model
     is not fitted to one frequency, amplitude or bias.
     """
+    from scipy.signal import lfilter  # here: see simulate_linear in ident/model.py
+
     rng = np.random.default_rng(seed)
     n = int(round(duration_s / dt_s))
     t = np.arange(n) * dt_s

@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from scipy.signal import lfilter
 
 from mrfdct_ros.ident import features as feat
 from mrfdct_ros.ident.errors import IdentificationError
@@ -70,6 +69,10 @@ def simulate_linear(a: np.ndarray, b: np.ndarray, f: np.ndarray, x0: np.ndarray,
     the sample loop runs in C; a defective or badly conditioned A falls back to a Python loop.
     modal: modal_form(a) if the caller has it (a switched model simulates many short runs).
     """
+    # imported here: scipy.signal takes most of a second to import, and the 1 kHz nodes that
+    # import this module never simulate, so they start that much sooner
+    from scipy.signal import lfilter
+
     n, steps = a.shape[0], f.shape[1]
     forcing = b @ f[:, :-1] if steps > 1 else np.zeros((n, 0))
     out = np.empty((n, steps))

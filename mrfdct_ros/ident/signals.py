@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from mrfdct_ros.ident.errors import IdentificationError
 
@@ -111,6 +110,8 @@ def derivative(values: np.ndarray, order: int, dt_s: float, window: int, polyord
     at the newest sample of each window, so the estimate uses past samples only; the first
     window - 1 samples have no estimate and are NaN (callers drop them).
     """
+    from scipy.signal import savgol_coeffs, savgol_filter  # see simulate_linear (model.py)
+
     values = np.asarray(values, dtype=float)
     if order == 0:
         return values.copy()

@@ -54,6 +54,8 @@ __all__ = ['DmdcIdentifierNode', 'main']
 
 # Longest wait in start_capture for the topics' publishers to match the new subscriptions, s
 _CAPTURE_MATCH_WAIT_S = 10.0
+# stop_capture's wait for its until_sample_index (a held bench's last messages are in flight)
+_CAPTURE_STOP_WAIT_S = 2.0
 # Seconds of a 1 kHz bench while the node is busy (a capture must not drop); Fast DDS caps
 # a reader's history at 5000 samples by default (max_samples), so deeper would not hold more.
 CAPTURE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
@@ -131,6 +133,7 @@ class DmdcIdentifierNode(Node):
         self.capture: BagWriter | None = None
         self.capture_subs = []
         self.capture_counts: dict[str, int] = {}  # topic -> messages written
+        self.capture_latest: dict[str, int] = {}  # indexed topic -> highest sample written, -1
         self.workers: set[threading.Thread] = set()
         self.stopping = threading.Event()
         self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
@@ -328,6 +331,10 @@ class DmdcIdentifierNode(Node):
             self.capture, response.message = None, str(exc)
             return response
         self.capture_counts = dict.fromkeys(topics, 0)
+        # A node that has just started may know a topic from its subscribers only: its
+        # publishers' QoS would then be unknown (a late joiner's history lost) and there would
+        # be nothing to wait for. A fresh-clone run lost 169 samples so.
+        silent = self._wait_until(lambda: [t for t in topics if not self.count_publishers(t)])
         for topic in topics:
             ros_type = known[topic][0]                     # e.g. mrfdct_interfaces/msg/X
             package, _, name = ros_type.split('/')
@@ -335,14 +342,19 @@ class DmdcIdentifierNode(Node):
             msg_type = getattr(module, name)
             indexed = list(msg_type.get_fields_and_field_types())[:2] == ['header',
                                                                            'sample_index']
+            if indexed:
+                self.capture_latest[topic] = -1
             self.capture_subs.append(self.create_subscription(
                 msg_type, topic, self._recorder(topic, ros_type, window if indexed else None),
                 self._capture_qos(topic, indexed and window.first > 0), raw=True))
-        unmatched = self._wait_for_publishers(topics)
+        unmatched = self._wait_until(lambda: [
+            t for t, sub in zip(topics, self.capture_subs, strict=True)
+            if sub.get_publisher_count() < self.count_publishers(t)])
         response.success = True
         response.bag_path = str(self.capture.path)
         response.message = f'recording {topics}' + (f', samples {window}' if window else '') + (
-            f'; not yet matched by every publisher of {unmatched}' if unmatched else '')
+            f'; not yet matched by every publisher of {unmatched}' if unmatched else '') + (
+            f'; no publisher yet of {silent}: recorded from when one appears' if silent else '')
         self.get_logger().info(f'capture to {self.capture.path}: {response.message}')
         return response
 
@@ -359,18 +371,17 @@ class DmdcIdentifierNode(Node):
             return CAPTURE_LATE_JOINER_QOS
         return CAPTURE_QOS
 
-    def _wait_for_publishers(self, topics: list[str]) -> list[str]:
-        """Until every publisher on the graph has matched its capture subscription (bounded).
+    def _wait_until(self, short_of) -> list[str]:
+        """Until short_of() (topics still waiting) is empty, or _CAPTURE_MATCH_WAIT_S; its last.
 
-        A publisher matches a new subscription some time after it appears (over a second on
-        a loaded machine), and what it sends before is not recorded. DDS matches on its own
-        threads, so waiting here needs no spinning; the reply then says the bag is complete
-        from now on. Returns the topics still short of a publisher at the bound.
+        Publishers appear on the graph, and match a new subscription, some time after they
+        could (over a second on a loaded machine), and what they send before is not
+        recorded. DDS discovers and matches on its own threads, so waiting here needs no
+        spinning; the reply then says the bag is complete from now on.
         """
         deadline = time.monotonic() + _CAPTURE_MATCH_WAIT_S
         while True:
-            short = [t for t, sub in zip(topics, self.capture_subs, strict=True)
-                     if sub.get_publisher_count() < self.count_publishers(t)]
+            short = short_of()
             if not short or time.monotonic() > deadline:
                 return short
             time.sleep(0.01)
@@ -387,6 +398,8 @@ class DmdcIdentifierNode(Node):
                     return
             self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
             self.capture_counts[topic] += 1
+            if window is not None and index > self.capture_latest[topic]:
+                self.capture_latest[topic] = index
         return record
 
     def _publish_diagnostics(self) -> None:
@@ -416,6 +429,7 @@ class DmdcIdentifierNode(Node):
             self.destroy_subscription(sub)
         self.capture_subs = []
         self.capture_counts = {}
+        self.capture_latest = {}
         capture, self.capture = self.capture, None
         if capture is not None:
             capture.__exit__(None, None, None)
@@ -435,7 +449,25 @@ class DmdcIdentifierNode(Node):
         except InvalidHandle:
             pass
 
+    def _wait_for_sample(self, index: int) -> list[str]:
+        """Until every sample-indexed topic of the capture has written sample index.
+
+        Bounded by _CAPTURE_STOP_WAIT_S; the topics still short then. DDS keeps receiving
+        meanwhile, and the subscriptions are drained here, so no spinning is needed.
+        """
+        deadline = time.monotonic() + _CAPTURE_STOP_WAIT_S
+        while True:
+            for sub in self.capture_subs:
+                self._drain(sub)
+            self._flush_capture()  # the timer that flushes waits for this callback
+            short = sorted(t for t, latest in self.capture_latest.items() if latest < index)
+            if not short or time.monotonic() > deadline:
+                return short
+            time.sleep(0.002)
+
     def _on_stop_capture(self, request, response):
+        until = int(request.until_sample_index)
+        short = self._wait_for_sample(until) if until and self.capture is not None else []
         capture = self._close_capture()
         if capture is None:
             response.success, response.message = False, 'no capture is running'
@@ -443,7 +475,9 @@ class DmdcIdentifierNode(Node):
         response.success = True
         response.bag_path = str(capture.path)
         response.messages_written = capture.count
-        response.message = f'{capture.count} messages in {capture.path}'
+        response.message = f'{capture.count} messages in {capture.path}' + (
+            f'; {short} had not reached sample {until} after {_CAPTURE_STOP_WAIT_S} s'
+            if short else '')
         self.get_logger().info(f'capture stopped: {response.message}')
         return response
 

@@ -243,7 +243,11 @@ class DriverNode(Node):
                 f'source? ({self.counts["foreign_commands"]} refused so far)')
             return
         index, c1, c2 = self._last_command
-        if k == index and (msg.clutch1_current_a, msg.clutch2_current_a) != (c1, c2):
+        # A zero for the sample answered last is the safe state, not a second source: the
+        # controller sends one when its measurements stop (stamped with that sample).
+        safe_stop = msg.clutch1_current_a == 0.0 and msg.clutch2_current_a == 0.0
+        if k == index and not safe_stop and \
+                (msg.clutch1_current_a, msg.clutch2_current_a) != (c1, c2):
             self.counts['command_conflicts'] += 1
             self._source_problem(
                 f'two different current commands for sample {k}: more than one command '

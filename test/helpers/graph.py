@@ -104,7 +104,7 @@ class Graph:
         self.node.destroy_node()
         self.executor.shutdown()
         rclpy.try_shutdown(context=self.context)
-        codes = [processes.stop(p) for p in self.procs]
+        codes = processes.stop_all(self.procs)
         self._domain.__exit__(None, None, None)
         return codes
 

@@ -6,7 +6,9 @@ from mrfdct_ros.demo.processes import (
     node_command,
     start,
     stop,
+    stop_all,
     venv_executable,
 )
 
-__all__ = ['composed_command', 'log_text', 'node_command', 'start', 'stop', 'venv_executable']
+__all__ = ['composed_command', 'log_text', 'node_command', 'start', 'stop', 'stop_all',
+           'venv_executable']

@@ -171,13 +171,13 @@ def test_a_goal_is_cancelled_while_its_bag_is_read(ros_env, tmp_path):
         g.close()
 
 
-def unspun_identifier(g, topic, **params):
+def unspun_identifier(g, topic, context=None, **params):
     """An identifier node in this process, never spun, once it sees topic on the graph."""
     from rclpy.parameter import Parameter
 
     from mrfdct_ros.nodes.dmdc_identifier import DmdcIdentifierNode
 
-    node = DmdcIdentifierNode(context=g.context, parameter_overrides=[
+    node = DmdcIdentifierNode(context=context or g.context, parameter_overrides=[
         Parameter(name, value=value) for name, value in params.items()])
     assert g.spin_until(lambda: topic in dict(node.get_topic_names_and_types()), 30)
     return node
@@ -241,6 +241,117 @@ def test_a_capture_records_from_its_reply_on_in_its_sample_window(ros_env, tmp_p
         assert not refused.success and 'last_sample_index 10 is before first_sample_index' \
             ' 50' in refused.message
         assert not (tmp_path / 'backwards').exists()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        g.close()
+
+
+def test_a_capture_waits_for_a_publisher_the_new_node_has_not_seen_yet(ros_env, tmp_path,
+                                                                       monkeypatch):
+    """A just-started identifier may know a topic from its subscribers only (#16).
+
+    It then used to record with a volatile subscription and wait for nobody: the driver's
+    samples sent before it matched were lost (169 in a demo run). It now waits for the
+    publisher, takes its history, and says when none came.
+    """
+    import threading
+
+    from mrfdct_ros.nodes import dmdc_identifier
+    from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS
+
+    g = Graph(ros_env, tmp_path)
+    node = None
+    # a participant of its own, as in its own process: discovery between participants takes
+    # its time (within one it is immediate, and the race cannot happen)
+    own, late = rclpy.Context(), rclpy.Context()
+    rclpy.init(context=own, domain_id=g.domain_id)
+    try:
+        g.node.create_subscription(BenchMeasurement, '/bench/late', lambda m: None, STREAM_QOS)
+        node = unspun_identifier(g, '/bench/late', context=own)
+        replies = []
+        starter = threading.Thread(target=lambda: replies.append(node._on_start_capture(
+            StartCapture.Request(bag_path=str(tmp_path / 'late'), topics=['/bench/late'],
+                                 first_sample_index=1), StartCapture.Response())))
+        starter.start()
+        time.sleep(0.5)
+        # the driver: a participant that starts now, so it has not discovered the capture
+        rclpy.init(context=late, domain_id=g.domain_id)
+        driver = rclpy.create_node('late_driver', context=late)
+        pub = driver.create_publisher(BenchMeasurement, '/bench/late', RECORDED_STREAM_QOS)
+        for k in range(1, 101):  # at once: before the capture has matched
+            pub.publish(BenchMeasurement(sample_index=k))
+        starter.join()
+        assert replies[0].success and 'no publisher' not in replies[0].message, \
+            replies[0].message
+        stop = node._on_stop_capture(StopCapture.Request(until_sample_index=100),
+                                     StopCapture.Response())
+        series = read_series(stop.bag_path, {'k': '/bench/late:sample_index'}, 'log')
+        np.testing.assert_array_equal(series['k'][1], np.arange(1, 101))
+        # nobody publishes: the reply says so once the wait is over
+        monkeypatch.setattr(dmdc_identifier, '_CAPTURE_MATCH_WAIT_S', 1.0)
+        g.node.create_subscription(BenchMeasurement, '/bench/nobody', lambda m: None,
+                                   STREAM_QOS)
+        assert g.spin_until(lambda: '/bench/nobody' in dict(node.get_topic_names_and_types()),
+                            30)
+        reply = node._on_start_capture(StartCapture.Request(
+            bag_path=str(tmp_path / 'nobody'), topics=['/bench/nobody']),
+            StartCapture.Response())
+        assert reply.success and "no publisher yet of ['/bench/nobody']" in reply.message, \
+            reply.message
+        node._on_stop_capture(StopCapture.Request(), StopCapture.Response())
+    finally:
+        if node is not None:
+            node.destroy_node()
+        own.try_shutdown()
+        late.try_shutdown()
+        g.close()
+
+
+def test_stop_capture_waits_for_a_held_sample_still_on_its_way(ros_env, tmp_path):
+    """until_sample_index: the last samples of a held bench, sent after the stop, are in.
+
+    Without it the bag ends where the queue did (the demo waited a fixed 0.5 s instead); a
+    sample that never comes holds the stop for 2 s at most, and the reply names its topic.
+    """
+    import threading
+
+    g = Graph(ros_env, tmp_path)
+    node = None
+    try:
+        pub = g.node.create_publisher(BenchMeasurement, '/bench/indexed', CAPTURE_QOS)
+        node = unspun_identifier(g, '/bench/indexed')
+
+        def capture(name, sent, late, until):
+            reply = node._on_start_capture(StartCapture.Request(
+                bag_path=str(tmp_path / name), topics=['/bench/indexed'],
+                first_sample_index=1), StartCapture.Response())
+            assert reply.success, reply.message
+            for k in sent:
+                pub.publish(BenchMeasurement(sample_index=k))
+
+            def send_late():
+                time.sleep(0.5)
+                for k in late:
+                    pub.publish(BenchMeasurement(sample_index=k))
+            sender = threading.Thread(target=send_late)
+            sender.start()
+            started = time.monotonic()
+            stop = node._on_stop_capture(StopCapture.Request(until_sample_index=until),
+                                         StopCapture.Response())
+            sender.join()
+            assert stop.success, stop.message
+            series = read_series(stop.bag_path, {'k': '/bench/indexed:sample_index'}, 'log')
+            return stop, series['k'][1], time.monotonic() - started
+
+        stop, written, waited = capture('held', range(1, 201), range(201, 301), 300)
+        np.testing.assert_array_equal(written, np.arange(1, 301))
+        assert 'had not reached' not in stop.message and 0.4 < waited < 2.0, (stop.message,
+                                                                           waited)
+        stop, written, waited = capture('short', range(1, 51), (), 100)
+        np.testing.assert_array_equal(written, np.arange(1, 51))
+        assert "['/bench/indexed'] had not reached sample 100 after 2.0 s" in stop.message
+        assert 2.0 <= waited < 4.0, waited
     finally:
         if node is not None:
             node.destroy_node()

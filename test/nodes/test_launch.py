@@ -164,6 +164,15 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
     """
     g = Graph(ros_env, tmp_path)
     launch = Launch(g.env, 'sim.launch.py')
+    # the interface tools need no graph: they run while it starts (fourteen CLI start-ups one
+    # after another took 14 s)
+    cli_env = dict(g.env, AMENT_PREFIX_PATH=sys.prefix)
+    listed_interfaces = subprocess.Popen([ros2(), 'interface', 'package', 'mrfdct_interfaces'],
+                                         env=cli_env, stdout=subprocess.PIPE, text=True)
+    interfaces = listed_interfaces.communicate(timeout=60)[0].split()
+    shows = {name: subprocess.Popen([ros2(), 'interface', 'show', name], env=cli_env,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name in interfaces}
     try:
         samples = []
         g.node.create_subscription(BenchMeasurement, '/bench/measurement',
@@ -177,7 +186,7 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         deadline = time.monotonic() + 60
         while True:  # a new participant discovers the graph over a few seconds
             listed = run_ros2(g.env, 'topic', 'list', '-v', '--no-daemon',
-                              '--spin-time', '5').stdout
+                              '--spin-time', '2').stdout
             published = listed.split('Subscribed topics:')[0]
             topics = {t: k for t, k in re.findall(r'\* (/\S+) \[(\S+)\]', published)
                       if t.startswith('/bench/') or t == '/diagnostics'}
@@ -220,19 +229,17 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         assert not silent, silent
         print(f'[figure] ros2 topic echo --once answered on {len(topics)} topics: '
               f'{sorted(topics)}')
-        interfaces = run_ros2(g.env, 'interface', 'package', 'mrfdct_interfaces').stdout.split()
         assert len(interfaces) == 14, interfaces
-        # side by side: fourteen CLI start-ups one after another took 14 s
-        shows = {name: subprocess.Popen([ros2(), 'interface', 'show', name],
-                                        env=dict(g.env, AMENT_PREFIX_PATH=sys.prefix),
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                        text=True) for name in interfaces}
         for name, show in shows.items():
             out, err = show.communicate(timeout=120)
             assert show.returncode == 0 and out.strip(), (name, err)
         output = launch.ctrl_c()
         assert_every_node_finished_cleanly(launch, output)
     finally:
+        for show in shows.values():
+            if show.poll() is None:
+                show.kill()
+                show.communicate()
         if launch.proc.poll() is None:
             os.killpg(launch.proc.pid, signal.SIGKILL)
         g.close()

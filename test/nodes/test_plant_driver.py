@@ -570,6 +570,27 @@ def test_a_second_command_source_is_refused_and_reported(graph):
     assert 'refused: not one of the latest 1000 measurements' in g.logs()
 
 
+def test_a_zero_for_an_answered_sample_is_no_second_command_source(graph):
+    """The controller's own safe stop is no conflict; a different current still is.
+
+    When measurements stop for stale_measurement_s the controller commands zero, stamped with
+    the sample it answered last (a launch test saw this after a 0.3 s stall of the graph):
+    the driver reported "two different current commands ... more than one command source".
+    """
+    g = graph()
+    ctl = ScriptedController(g, lambda k: (0.5, 0.0), stop_after=500)
+    assert g.spin_until(lambda: ctl.answered >= 500, 60), g.logs()
+    k = ctl.last_answered
+    ctl.pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=0.0,
+                                   clutch2_current_a=0.0))
+    g.spin_until(lambda: False, 1.2)  # the driver logs a source problem once a second
+    assert 'two different current commands' not in g.logs(), g.logs()
+    ctl.pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=0.9,
+                                   clutch2_current_a=0.0))
+    assert g.spin_until(lambda: f'two different current commands for sample {k}' in
+                        g.logs(), 10), g.logs()
+
+
 def test_a_bad_seed_is_refused_and_plant_services_keep_the_node_running(graph):
     g = graph()
     client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
