@@ -334,8 +334,6 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         unfaulted_peak = max(t.clutch1_coil_current_a for t in recorder.truth)
         controller = next(p for p in g.procs if p.log_path.name == 'torque_controller.log')
         stopped_at = recorder.last()
-        held = np.mean([t.clutch1_coil_current_a for t in recorder.truth
-                        if stopped_at - 500 < t.sample_index <= stopped_at])
         os.kill(controller.pid, signal.SIGSTOP)
         stopped_wall = time.monotonic()
 
@@ -351,6 +349,14 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         assert took_over, f'the driver did not take over\n{g.logs()}'
         resumed_at = recorder.last()
         assert g.spin_until(lambda: recorder.last() > resumed_at + 2000, 60), g.logs()
+        # the current of the hold before the stall, read now: this process's truth stream
+        # can trail its measurements (a fresh-clone run found none of the hold's last 500
+        # samples there yet when the controller was stopped)
+        assert g.spin_until(lambda: recorder.truth[-1].sample_index > resumed_at, 30)
+        hold = [t.clutch1_coil_current_a for t in recorder.truth
+                if stopped_at - 500 < t.sample_index <= stopped_at]
+        assert len(hold) >= 20, (len(hold), stopped_at, recorder.truth[0].sample_index)
+        held = np.mean(hold)
         after = [t for t in recorder.truth if t.sample_index > stopped_at]
         assert min(t.clutch1_coil_current_a for t in after) < 0.05  # ramped down meanwhile
         peak = max(t.clutch1_coil_current_a for t in after if t.sample_index > resumed_at)
