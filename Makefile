@@ -81,7 +81,8 @@ ros2-cli: $(STAMPS)/deps-ros
 	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then env -u MAKEFLAGS bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
-# The two builds (about 40 s each on 2 cores) run side by side; --durations names the slow tests.
+# The two builds and the rest of the Python dependencies run side by side; --durations names
+# the slow tests.
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
 	$(PY) -m pytest --durations=15 test

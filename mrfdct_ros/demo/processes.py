@@ -31,15 +31,7 @@ def start(command, env, log_path):
 
 def stop(proc, timeout=10.0):
     """SIGINT (as Ctrl-C would), then SIGKILL; return the exit code."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    proc.log.close()
-    return proc.returncode
+    return stop_all([proc], timeout)[0]
 
 
 def stop_all(procs, timeout=10.0) -> list[int]:
