@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import re
 import signal
@@ -31,6 +32,10 @@ from mrfdct_ros.paths import find_data
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
            'Range', 'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node',
            'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
+
+# How long a node may take to leave once asked to stop (it takes about 0.25 s): below the
+# 5 s after which ros2 launch escalates from SIGINT to SIGTERM.
+TEARDOWN_LIMIT_S = 4.0
 
 # Measurements and commands: reliable, keep-last (deep enough for a lockstep burst).
 STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -274,6 +279,33 @@ def _rcl_reason(exc: RCLError) -> str:
     return text
 
 
+def _share_one_cpu_for_teardown() -> None:
+    """Run the teardown on one CPU at normal priority: a workaround for Fast DDS #6513.
+
+    Deleting the DDS participant (the last node's destroy) waits in
+    DomainParticipant::set_listener(nullptr) for any discovery callback in flight, and with
+    its infinite timeout that wait busy-spins on the participant's mutex. A callback that
+    must take that mutex to finish (other nodes leaving at the same moment, as under
+    `ros2 launch` Ctrl-C) then loses it to the spinner on another CPU nearly every time: a CI
+    run saw the driver spin there until launch killed it. On one CPU the woken callback
+    thread preempts the spinner while the mutex is free. A SCHED_FIFO executor thread
+    (realtime_priority) would never be preempted, so it goes back to the normal scheduler.
+    """
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        # the CPU this thread is on (field 39 of its stat): the nodes of a launch stay spread
+        with open('/proc/thread-self/stat') as stat:
+            cpu = {int(stat.read().rsplit(')', 1)[1].split()[36])}
+        for tid in os.listdir('/proc/self/task'):
+            try:
+                os.sched_setaffinity(int(tid), cpu)
+            except OSError:  # a thread that has just ended
+                pass
+    except (OSError, ValueError, IndexError):  # not Linux: the teardown as it is
+        pass
+
+
 def run_node(factory: Callable[[], Node], args=None) -> None:
     """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom (one node)."""
     run_nodes([factory], args)
@@ -302,6 +334,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
         print(f'error: {_rcl_reason(exc)}', flush=True)
         raise SystemExit(2) from None
     nodes = []
+    executor = None
     try:
         try:
             for factory in factories:
@@ -324,6 +357,16 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # A node that cannot finish its teardown (a DDS call that never returns) prints every
+        # thread's stack and leaves with code 1 before launch escalates to SIGTERM (5 s) and
+        # SIGKILL: a CI run once lost the driver that way with nothing to show why.
+        faulthandler.dump_traceback_later(TEARDOWN_LIMIT_S, exit=True)
+        _share_one_cpu_for_teardown()
+        # The executor lets go of the nodes' entities first (the rclpy examples' order): the
+        # nodes hold it (node.executor), so left to the garbage collector its teardown ran
+        # at some later moment, possibly during interpreter exit, after rclpy had shut down.
+        if executor is not None:
+            executor.shutdown()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

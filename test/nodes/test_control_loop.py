@@ -329,8 +329,12 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
     g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0},
                               driver_params={'sim_feedback_timeout_s': 10.0})
     try:
-        assert g.spin_until(lambda: recorder.last() > 1500 and recorder.truth, 60), g.logs()
-        # the same hold started from rest, and the current it settles at
+        # the recorder's truth subscription can match long after its measurement one (a CI
+        # run had truth from sample 1627 on only): wait until it holds the hold's window
+        assert g.spin_until(lambda: recorder.last() > 1500 and recorder.truth and
+                            recorder.truth[0].sample_index < recorder.last() - 600, 60), \
+            g.logs()
+        # the same hold started from rest (as far as the truth stream has it)
         unfaulted_peak = max(t.clutch1_coil_current_a for t in recorder.truth)
         controller = next(p for p in g.procs if p.log_path.name == 'torque_controller.log')
         stopped_at = recorder.last()

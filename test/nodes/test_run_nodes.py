@@ -1,0 +1,85 @@
+"""run_nodes, the main() of every node process: how a process leaves once asked to stop."""
+
+import ast
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+from mrfdct_ros.nodes.common import TEARDOWN_LIMIT_S  # noqa: E402
+
+# ros2 launch sends SIGTERM this long after its SIGINT, and SIGKILL 10 s after that
+LAUNCH_SIGTERM_AFTER_S = 5.0
+
+# A node of the real main() idiom whose teardown can be made to hang, as a driver's once did
+# in CI (SIGINT, SIGTERM and then SIGKILL from launch, with nothing printed).
+NODE_SCRIPT = textwrap.dedent("""
+    import sys, time
+    from rclpy.node import Node
+    from mrfdct_ros.nodes.common import run_nodes
+
+    class Node_(Node):
+        def __init__(self):
+            super().__init__('teardown_probe')
+            self.create_timer(0.01, lambda: None)
+            print('ready', flush=True)
+
+        def destroy_node(self):
+            # the CPUs each thread may use while the nodes are torn down
+            import os
+            cpus = {frozenset(os.sched_getaffinity(int(t))) for t in os.listdir('/proc/self/task')}
+            print('teardown cpus', sorted(sorted(c) for c in cpus), file=sys.stderr, flush=True)
+            if sys.argv[1] == 'hang':
+                time.sleep(120)
+            return super().destroy_node()
+
+    run_nodes([Node_])
+""")
+
+
+def _stop_after_start(env, mode):
+    proc = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == 'ready', proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        asked = time.monotonic()
+        out, err = proc.communicate(timeout=30)
+        return proc.returncode, time.monotonic() - asked, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_a_hung_teardown_prints_the_stacks_and_leaves_before_launch_escalates(ros_env):
+    code, took, err = _stop_after_start(ros_env, 'hang')
+    print(f'[figure] hung teardown: left {took:.2f} s after SIGINT with code {code}')
+    assert code == 1, err
+    assert TEARDOWN_LIMIT_S - 0.2 <= took < LAUNCH_SIGTERM_AFTER_S, (took, err)
+    # the stack of the hang, to read in the launch log
+    assert 'Timeout' in err and 'in destroy_node' in err and 'in run_nodes' in err, err
+
+
+def test_a_normal_teardown_leaves_at_once_with_code_zero(ros_env):
+    code, took, err = _stop_after_start(ros_env, 'normal')
+    print(f'[figure] normal teardown: left {took:.2f} s after SIGINT')
+    assert code == 0, err
+    assert took < TEARDOWN_LIMIT_S, (took, err)
+    assert 'Traceback' not in err and 'Timeout' not in err, err
+
+
+def test_the_teardown_runs_on_one_cpu(ros_env):
+    """Every thread (DDS's too) on one CPU: the Fast DDS #6513 workaround (common.py)."""
+    import os
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip('one CPU only: nothing to show')
+    code, _, err = _stop_after_start(ros_env, 'normal')
+    assert code == 0, err
+    cpus = ast.literal_eval(err.split('teardown cpus ', 1)[1].splitlines()[0])
+    assert len(cpus) == 1 and len(cpus[0]) == 1, err
