@@ -60,6 +60,17 @@ class Recorder:
     def last(self):
         return max(self.measurements) if self.measurements else -1
 
+    def truth_after(self, g, index, timeout=30):
+        """The newest plant truth once its stream has passed `index`.
+
+        The truth comes from the plant, the measurements from the driver: this process can
+        match the plant's writer seconds later (two fresh-clone runs had none of it for the
+        first 1600 samples, and none at all during a 6 s test).
+        """
+        assert g.spin_until(lambda: self.truth and self.truth[-1].sample_index > index,
+                            timeout), f'no plant truth after sample {index}\n{g.logs()}'
+        return self.truth[-1]
+
     def rmse(self, start, stop):
         errors = [self.references[k].torque_nm - self.measurements[k].output_torque_nm
                   for k in range(start, stop) if k in self.references and k in self.measurements]
@@ -218,7 +229,8 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         assert g.spin_until(lambda: recorder.gear and recorder.gear[-1].state == 2, 10)
         settle = recorder.last()
         assert g.spin_until(lambda: recorder.last() > settle + 300, 60)
-        assert recorder.truth[-1].clutch1_coil_current_a < 0.05   # clutch 1 released
+        released = recorder.truth_after(g, settle + 300)
+        assert released.clutch1_coil_current_a < 0.05   # clutch 1 released
         # a downshift cancelled half way hands the torque back: gear 2, clutch 1 off again
         result, _ = send_shift(g, client, 1, handover=0.6, cancel_after_s=0.15)
         assert not result.success and 'cancelled' in result.message
@@ -227,7 +239,7 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
                             not recorder.gear[-1].shift_active, 10)
         mark = recorder.last()
         assert g.spin_until(lambda: recorder.last() > mark + 400, 60)
-        assert recorder.truth[-1].clutch1_coil_current_a < 0.05
+        assert recorder.truth_after(g, mark + 400).clutch1_coil_current_a < 0.05
         assert recorder.measurements[recorder.last()].status & ~16 == 0  # no fault bits
         assert abs(recorder.measurements[recorder.last()].output_torque_nm - 40.0) < 5.0
     finally:
@@ -314,7 +326,7 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         # it carried, below 0.01 A in about 70 ms
         mark = recorder.last()
         assert g.spin_until(lambda: recorder.last() > mark + 150, 30)
-        assert recorder.truth[-1].clutch1_coil_current_a < 0.01
+        assert recorder.truth_after(g, mark + 150).clutch1_coil_current_a < 0.01
     finally:
         g.close()
 
@@ -356,7 +368,7 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         # the current of the hold before the stall, read now: this process's truth stream
         # can trail its measurements (a fresh-clone run found none of the hold's last 500
         # samples there yet when the controller was stopped)
-        assert g.spin_until(lambda: recorder.truth[-1].sample_index > resumed_at, 30)
+        recorder.truth_after(g, resumed_at)
         hold = [t.clutch1_coil_current_a for t in recorder.truth
                 if stopped_at - 500 < t.sample_index <= stopped_at]
         assert len(hold) >= 20, (len(hold), stopped_at, recorder.truth[0].sample_index)
