@@ -1,6 +1,7 @@
 """run_nodes, the main() of every node process: how a process leaves once asked to stop."""
 
 import ast
+import os
 import signal
 import subprocess
 import sys
@@ -19,7 +20,7 @@ LAUNCH_SIGTERM_AFTER_S = 5.0
 # A node of the real main() idiom whose teardown can be made to hang, as a driver's once did
 # in CI (SIGINT, SIGTERM and then SIGKILL from launch, with nothing printed).
 NODE_SCRIPT = textwrap.dedent("""
-    import sys, time
+    import os, sys, time
     from rclpy.node import Node
     from mrfdct_ros.nodes.common import run_nodes
 
@@ -31,7 +32,6 @@ NODE_SCRIPT = textwrap.dedent("""
 
         def destroy_node(self):
             # the CPUs each thread may use while the nodes are torn down
-            import os
             cpus = {frozenset(os.sched_getaffinity(int(t))) for t in os.listdir('/proc/self/task')}
             print('teardown cpus', sorted(sorted(c) for c in cpus), file=sys.stderr, flush=True)
             if sys.argv[1] == 'hang':
@@ -66,20 +66,25 @@ def test_a_hung_teardown_prints_the_stacks_and_leaves_before_launch_escalates(ro
     assert 'Timeout' in err and 'in destroy_node' in err and 'in run_nodes' in err, err
 
 
-def test_a_normal_teardown_leaves_at_once_with_code_zero(ros_env):
-    code, took, err = _stop_after_start(ros_env, 'normal')
+@pytest.fixture(scope='module')
+def normal_stop(ros_env):
+    """(exit code, seconds from SIGINT to exit, stderr) of a node with a normal teardown."""
+    return _stop_after_start(ros_env, 'normal')
+
+
+def test_a_normal_teardown_leaves_at_once_with_code_zero(normal_stop):
+    code, took, err = normal_stop
     print(f'[figure] normal teardown: left {took:.2f} s after SIGINT')
     assert code == 0, err
     assert took < TEARDOWN_LIMIT_S, (took, err)
     assert 'Traceback' not in err and 'Timeout' not in err, err
 
 
-def test_the_teardown_runs_on_one_cpu(ros_env):
+def test_the_teardown_runs_on_one_cpu(normal_stop):
     """Every thread (DDS's too) on one CPU: the Fast DDS #6513 workaround (common.py)."""
-    import os
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip('one CPU only: nothing to show')
-    code, _, err = _stop_after_start(ros_env, 'normal')
+    code, _, err = normal_stop
     assert code == 0, err
     cpus = ast.literal_eval(err.split('teardown cpus ', 1)[1].splitlines()[0])
     assert len(cpus) == 1 and len(cpus[0]) == 1, err
