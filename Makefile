@@ -31,21 +31,25 @@ PACKAGE_SOURCES := $(shell find mrfdct_ros -name '*.py' 2>/dev/null) setup.py se
 
 setup: $(STAMPS)/package
 
-$(STAMPS)/venv:
+# uv installs the pinned sets several times faster than pip (parallel downloads, unpacking
+# and byte-compiling): on a fresh clone the two sets took 19 s instead of 94 s.
+$(STAMPS)/venv: requirements/constraints.txt
 	$(PYTHON_BOOTSTRAP) -m venv $(VENV)
+	$(PY) -m pip install --quiet -c requirements/constraints.txt uv
 	mkdir -p $(STAMPS) && touch $@
 
-# Byte-compiled at install (pip's default): with PYTHONDONTWRITEBYTECODE set, as on this
-# machine, nothing is cached later, and --no-compile made every process compile its imports
-# (the suite took 100 s longer and a stalled first capture lost samples).
+# Byte-compiled at install: with PYTHONDONTWRITEBYTECODE set, as on this machine, nothing is
+# cached later, and without it every process compiled its imports (the suite took 100 s
+# longer and a stalled first capture lost samples).
 # The ROS wheels and build tools come first, as the two CMake builds need them; the rest
-# installs beside the builds (the two package sets are disjoint), since pip keeps to one core.
+# installs beside the builds (the two package sets are disjoint).
+UV_INSTALL = $(VENV)/bin/uv pip install --quiet --python $(PY) --compile-bytecode -c requirements/constraints.txt
 $(STAMPS)/deps-ros: $(STAMPS)/venv requirements/ros-jazzy.txt requirements/constraints.txt
-	$(PY) -m pip install --quiet -c requirements/constraints.txt -r requirements/ros-jazzy.txt
+	$(UV_INSTALL) -r requirements/ros-jazzy.txt
 	touch $@
 
 $(STAMPS)/deps: $(STAMPS)/deps-ros requirements/python.txt
-	$(PY) -m pip install --quiet -c requirements/constraints.txt -r requirements/python.txt
+	$(UV_INSTALL) -r requirements/python.txt
 	touch $@
 
 # The wheels' shared libraries live in site-packages/ros_*.libs; the build's helper programs
@@ -77,8 +81,11 @@ $(STAMPS)/package: $(STAMPS)/interfaces $(STAMPS)/deps $(PACKAGE_SOURCES)
 ROS2_CLI_VENDOR := $(CURDIR)/../shared/vendor/ros2-jazzy-cli
 
 # It needs only the venv's dependencies, so `make test` builds it beside the interfaces.
+# Its pip builds fifteen pure-Python packages; without build isolation (the venv has
+# setuptools and wheel) pip does not set up a fresh build environment for each: 18 s, not 54.
 ros2-cli: $(STAMPS)/deps-ros
-	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then env -u MAKEFLAGS bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
+	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then env -u MAKEFLAGS PIP_NO_BUILD_ISOLATION=0 \
+		bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
 # The two builds and the rest of the Python dependencies run side by side; --durations names
@@ -106,7 +113,7 @@ bench: setup
 # Mutation testing (#17), a routine check outside `make test`: mutmut over driver/, control/
 # and ident/dmdc.py with their unit tests (setup.cfg [mutmut]), then the score per module.
 mutation: setup
-	$(PY) -m pip install --quiet -r requirements/mutation.txt
+	$(VENV)/bin/uv pip install --quiet --python $(PY) -r requirements/mutation.txt
 	rm -rf mutants && mkdir -p out
 	$(VENV)/bin/mutmut run --max-children 2 > out/mutmut.log 2>&1 || { tail -20 out/mutmut.log; exit 1; }
 	$(PY) bench/mutation_report.py
