@@ -92,20 +92,28 @@ def _upshift_table(upshifts: dict) -> str:
 
 def _fit_plot(path: Path, gear: int, identification: dict, bags: list[Path]) -> None:
     """Held-out sines: measured output against each model's free-run simulation."""
+    models = {spec: LinearModel.load(entry['model_path']) for spec, entry in
+              identification.items() if entry['gear'] == gear and 'refused' not in entry}
+    # each bag read once, with every channel any of the models needs (they share one topic)
+    channels = sorted({c for m in models.values()
+                       for c in (*m.spec.states, *(i.channel for i in m.spec.inputs))})
+    sample_times = {m.spec.dt_s for m in models.values()}
+    if len(sample_times) > 1:
+        raise ValueError(f'gear {gear} models of different sample times: {sorted(sample_times)}')
+    fields = {c: f'/bench/measurement:{c}' for c in channels}
+    segments = {bag: segments_from_bags([bag], fields, min(sample_times))[0]
+                for bag in bags} if models else {}
     fig, axes = plt.subplots(2, len(bags), figsize=(4 * len(bags), 6), squeeze=False)
     for row, direction in enumerate(('forward', 'inverse')):
-        entries = {k: v for k, v in identification.items()
-                   if v['gear'] == gear and v['direction'] == direction and 'refused' not in v}
+        entries = {k: identification[k] for k in models
+                   if identification[k]['direction'] == direction}
         for col, bag in enumerate(bags):
             ax = axes[row, col]
             measured_drawn = False
             for spec, entry in entries.items():
-                model = LinearModel.load(entry['model_path'])
-                channels = list(model.spec.states) + [i.channel for i in model.spec.inputs]
-                segment = segments_from_bags(
-                    [bag], {c: f'/bench/measurement:{c}' for c in channels}, model.spec.dt_s)[0]
-                y, y_hat = model.free_run(segment)
-                t = np.arange(y.shape[1]) * model.spec.dt_s
+                segment = segments[bag]
+                y, y_hat = models[spec].free_run(segment)
+                t = np.arange(y.shape[1]) * models[spec].spec.dt_s
                 if not measured_drawn:
                     ax.plot(t, y[0], 'k', lw=1.2, label='measured')
                     measured_drawn = True
