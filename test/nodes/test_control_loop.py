@@ -43,13 +43,23 @@ def model_dir(tmp_path_factory):
 
 
 class Recorder:
+    """What the test process receives of the loop's streams.
+
+    Its queries are O(1) (the newest index, the watchdog's changes kept as they arrive): a
+    spin_until predicate runs after every callback, and one that scanned all samples made
+    this process trail the plant by thousands of samples once the driver's safe state ran
+    the plant fast.
+    """
+
     def __init__(self, g):
         self.measurements, self.references, self.truth, self.gear = {}, {}, [], []
+        self.newest = -1
+        self.watchdog_changes = []  # (sample_index, watchdog bit) where the bit changed
+        self._watchdog = False
         node = g.node
         self.subs = [
             node.create_subscription(BenchMeasurement, '/bench/measurement',
-                                     lambda m: self.measurements.setdefault(m.sample_index, m),
-                                     RECORD_QOS),
+                                     self._on_measurement, RECORD_QOS),
             node.create_subscription(TorqueReference, '/bench/torque_reference',
                                      lambda m: self.references.setdefault(m.sample_index, m),
                                      RECORD_QOS),
@@ -57,8 +67,16 @@ class Recorder:
             node.create_subscription(GearState, '/bench/gear_state', self.gear.append,
                                      LATCHED_QOS)]
 
+    def _on_measurement(self, m):
+        self.measurements.setdefault(m.sample_index, m)
+        self.newest = max(self.newest, m.sample_index)
+        watchdog = bool(m.status & BenchMeasurement.STATUS_WATCHDOG)
+        if watchdog != self._watchdog:
+            self._watchdog = watchdog
+            self.watchdog_changes.append((m.sample_index, watchdog))
+
     def last(self):
-        return max(self.measurements) if self.measurements else -1
+        return self.newest
 
     def truth_after(self, g, index, timeout=30):
         """The newest plant truth once its stream has passed `index`.
@@ -350,25 +368,37 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
         unfaulted_peak = max(t.clutch1_coil_current_a for t in recorder.truth)
         controller = next(p for p in g.procs if p.log_path.name == 'torque_controller.log')
         stopped_at = recorder.last()
+        changes_before = len(recorder.watchdog_changes)
         os.kill(controller.pid, signal.SIGSTOP)
         stopped_wall = time.monotonic()
 
-        def watchdog_samples():
-            return [k for k, m in list(recorder.measurements.items())
-                    if k > stopped_at and m.status & BenchMeasurement.STATUS_WATCHDOG]
+        def takeover():
+            """(the first watchdog sample after the stop, the first one after it without)."""
+            changes = recorder.watchdog_changes[changes_before:]
+            on = next((k for k, bit in changes if bit), None)
+            off = next((k for k, bit in changes if not bit and on is not None and k > on),
+                       None)
+            return on, off
 
         # the driver takes over after 2 s (config); waited for, not slept: on a loaded
         # machine the plant's steps after the takeover can come slowly
-        took_over = g.spin_until(lambda: len(watchdog_samples()) > 300, 60)
+        took_over = g.spin_until(lambda: takeover()[0] is not None and
+                                 recorder.last() - takeover()[0] > 300, 60)
         stopped_s = time.monotonic() - stopped_wall
         os.kill(controller.pid, signal.SIGCONT)
         assert took_over, f'the driver did not take over\n{g.logs()}'
-        resumed_at = recorder.last()
+        # The resume, as the recorded stream has it: the first sample after the takeover that
+        # the driver no longer answers itself. This process's view can trail the plant (a
+        # fresh-clone run saw sample 3908 at SIGCONT while the driver was at 6513), so its
+        # newest sample is not where the controller resumed.
+        assert g.spin_until(lambda: takeover()[1] is not None, 60), \
+            f'the controller did not take the bench back\n{g.logs()}'
+        resumed_at = takeover()[1]
         assert g.spin_until(lambda: recorder.last() > resumed_at + 2000, 60), g.logs()
-        # the current of the hold before the stall, read now: this process's truth stream
-        # can trail its measurements (a fresh-clone run found none of the hold's last 500
-        # samples there yet when the controller was stopped)
-        recorder.truth_after(g, resumed_at)
+        # the current of the hold before the stall and of the restart, read now: this
+        # process's truth stream can trail its measurements (a fresh-clone run found none of
+        # the hold's last 500 samples there yet when the controller was stopped)
+        recorder.truth_after(g, resumed_at + 2000)
         hold = [t.clutch1_coil_current_a for t in recorder.truth
                 if stopped_at - 500 < t.sample_index <= stopped_at]
         assert len(hold) >= 20, (len(hold), stopped_at, recorder.truth[0].sample_index)

@@ -55,9 +55,13 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
     try:
         # This process is the controller and keeps every sample it is sent: the plant waits
         # for each answer however long this process stalls (the driver never takes over).
-        measured = {}
-        g.node.create_subscription(BenchMeasurement, '/bench/measurement',
-                                   lambda m: measured.setdefault(m.sample_index, m), RECORD_QOS)
+        measured, newest = {}, [0]
+
+        def on_measurement(m):
+            measured.setdefault(m.sample_index, m)
+            newest[0] = max(newest[0], m.sample_index)  # the wait below runs per callback
+        g.node.create_subscription(BenchMeasurement, '/bench/measurement', on_measurement,
+                                   RECORD_QOS)
         models = []
         g.node.create_subscription(StateSpaceModel, '/bench/models', models.append,
                                    LATCHED_QOS)
@@ -87,7 +91,7 @@ def test_capture_then_identify_equals_identifying_the_same_data(ros_env, tmp_pat
             if k < len(EXCITATION):
                 pub.publish(ClutchCurrents(sample_index=k, clutch1_current_a=EXCITATION[k]))
         g.node.create_subscription(BenchMeasurement, '/bench/measurement', answer, RECORD_QOS)
-        assert g.spin_until(lambda: max(measured, default=0) >= len(EXCITATION) - 1, 120)
+        assert g.spin_until(lambda: newest[0] >= len(EXCITATION) - 1, 120)
         g.spin_until(lambda: False, 1.0)
         stop = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
                     StopCapture.Request())
