@@ -88,11 +88,20 @@ ros2-cli: $(STAMPS)/deps-ros
 		bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
-# The two builds and the rest of the Python dependencies run side by side; --durations names
-# the slow tests.
+# The two builds and the rest of the Python dependencies run side by side. Then two pytest
+# sessions side by side, each with a ROS domain of its own: the tests without a ROS graph
+# (one core) beside the multi-process ones, which left about one of the two cores idle
+# (305 CPU-s in 325 s), the demo pair last, alone. --durations names the slow tests.
+GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
-	$(PY) -m pytest --durations=15 test
+	$(MAKE) -j2 --output-sync=target test-graph test-unit
+
+.PHONY: test-graph test-unit
+test-graph:
+	$(PY) -m pytest --durations=15 $(GRAPH_TESTS)
+test-unit:
+	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
 # DEMO_ARGS=--realtime for the wall-clock plant.

@@ -73,6 +73,26 @@ class Graph:
             self.executor.spin_once(timeout_sec=step)
         return True
 
+    def wait_until_matched_by(self, topic, msg_type, qos, accept=lambda msg: True,
+                              timeout=30.0):
+        """Wait until the process publishing `topic` has matched this process's earlier readers.
+
+        An action client's wait_for_server says only that this side has matched the server.
+        A goal sent then can lose its first feedback, which is volatile: the server's
+        feedback writer may not have matched the client's reader yet (seen under load). This
+        process announces its readers to the other one in one ordered discovery stream, so a
+        new reader that receives a sample (`accept`ed) from that process proves the process
+        has matched every reader created before it, the action client's among them.
+        """
+        got = []
+        sub = self.node.create_subscription(
+            msg_type, topic, lambda msg: accept(msg) and got.append(msg), qos)
+        try:
+            assert self.spin_until(lambda: got, timeout), \
+                f'no sample on {topic} in {timeout} s\n{self.logs()}'
+        finally:
+            self.node.destroy_subscription(sub)
+
     def call(self, client, request, timeout=30.0):
         """Blocking service call while a background thread spins this graph's executor."""
         assert client.wait_for_service(timeout_sec=timeout), self.logs()

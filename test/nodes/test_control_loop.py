@@ -223,6 +223,9 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
     g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})
     try:
         client = ActionClient(g.node, Shift, '/bench/shift')
+        # the scheduler's feedback writer matches the client before the goal: PREPARE is
+        # published once, at the goal's start
+        g.wait_until_matched_by('/bench/gear_state', GearState, LATCHED_QOS)
         assert g.spin_until(lambda: recorder.last() > 800, 60), g.logs()  # settled at 40
         result, feedback = send_shift(g, client, 2)
         assert result.success, result.message

@@ -27,8 +27,14 @@ EXCITATION = excitation_current(8.0, seed=3)
 BURST = 4000  # within the capture queue (Fast DDS holds up to 5000 per reader)
 
 
+def from_identifier(array) -> bool:
+    return any(s.hardware_id == '/bench/dmdc_identifier' for s in array.status)
+
+
 def identify(g, client, bags, spec_yaml, output):
     assert client.wait_for_server(timeout_sec=30), g.logs()
+    # the first 'reading' feedback is not lost to a feedback writer yet to match the client
+    g.wait_until_matched_by('/diagnostics', DiagnosticArray, 10, accept=from_identifier)
     feedback = []
     future = client.send_goal_async(Identify.Goal(bag_paths=[str(b) for b in bags],
                                                   spec_yaml=spec_yaml,
