@@ -10,25 +10,26 @@ T_j = tanh(w / w_eps) (K_j tau_y + T_d0) + c_v w. Locked output: T = eta (1 + k)
 The torque sensor adds its shaft mode (exact zero-order-hold discretisation), one sample of
 delay, noise, range clipping and quantisation; the current sensors add noise and quantisation.
 
-The two recursions that cannot be vectorised (slew-limited coil current, hysteresis) run in
-one numba-compiled loop over samples; both clutches are updated together.
+The two recursions that cannot be vectorised (slew-limited coil current, hysteresis) are one
+step on plain floats (plant/kernels.py): the node steps that; simulate() runs the same
+functions compiled with numba over whole sequences (plant/batch.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from scipy.linalg import expm
 
+from mrfdct_ros.plant import kernels
 from mrfdct_ros.plant.params import PlantParams
 
 __all__ = ['BenchPlant', 'PlantTrace', 'TRUTH_FIELDS']
 
 CARLSON_PA = 271.7e3
 CARLSON_EXPONENT = 1.5239
-CARLSON_FIELD = 6.33e-6
+CARLSON_FIELD = kernels.CARLSON_FIELD
 
 # State vector: coil currents (2), magnetising currents (2), hysteresis (2), sensor mode (2),
 # delayed sensor reading (1).
@@ -40,15 +41,16 @@ TRUTH_FIELDS = ('clutch1_coil_current_a', 'clutch2_coil_current_a',
                 'clutch1_hysteresis_a', 'clutch2_hysteresis_a',
                 'clutch1_torque_nm', 'clutch2_torque_nm', 'output_torque_nm')
 _OUT_SIZE = 3 + len(TRUTH_FIELDS)
+_NOISE_BLOCK_ROWS = 256
 
 
-def _pack(p: PlantParams) -> np.ndarray:
+def _pack(p: PlantParams) -> tuple[float, ...]:
     tau_y_max = CARLSON_PA * p.volume_fraction**CARLSON_EXPONENT * np.tanh(
         CARLSON_FIELD * p.field_saturation_a_m)
     slip = np.tanh(p.slip_speed_rad_s / p.slip_smoothing_rad_s)
     drag = slip * p.drag_nm + p.viscous_nm_s * p.slip_speed_rad_s
     dt = p.sample_time_s
-    return np.array([
+    return tuple(float(v) for v in [
         dt, p.i_max_a, 1 - np.exp(-dt / p.driver_time_constant_s),
         p.supply_voltage_v * dt / p.coil_inductance_h,
         p.freewheel_voltage_v * dt / p.coil_inductance_h,
@@ -63,73 +65,6 @@ def _pack(p: PlantParams) -> np.ndarray:
         p.torque_range_nm, 2 * p.torque_range_nm / 2**p.torque_bits, p.current_lsb_a,
         p.torque_noise_nm, p.current_noise_a,
     ])
-
-
-@numba.njit(cache=True)
-def _clutch_torque(x, h, scale, field_sat, i_field, carlson):
-    excitation = max(x - h, 0.0)
-    field = field_sat * np.tanh(excitation / i_field)
-    return scale * carlson * np.tanh(CARLSON_FIELD * field)
-
-
-@numba.njit(cache=True)
-def _measure(state, pk, noise, out):
-    """Sensor readings and ground truth of the current step into out (one row)."""
-    (dt, i_max, driver_gain, v_dt_l, vfw_dt_l, r_dt_l, mag_gain, bw_a, bw_beta, bw_gamma,
-     rate_dep, rate_ref, field_sat, i_field, carlson, k1, k2, drag, ratio,
-     t_range, t_lsb, i_lsb, t_noise, i_noise) = pk
-    t1 = _clutch_torque(state[2], state[4], k1, field_sat, i_field, carlson) + drag
-    t2 = _clutch_torque(state[3], state[5], k2, field_sat, i_field, carlson) + drag
-    reading = min(max(state[8] + t_noise * noise[0], -t_range), t_range)
-    out[0] = np.round((state[0] + i_noise * noise[1]) / i_lsb) * i_lsb
-    out[1] = np.round((state[1] + i_noise * noise[2]) / i_lsb) * i_lsb
-    out[2] = np.round(reading / t_lsb) * t_lsb
-    for j in range(6):
-        out[3 + j] = state[j]
-    out[9] = t1
-    out[10] = t2
-    out[11] = ratio * t1 + t2
-
-
-@numba.njit(cache=True)
-def _advance(state, pk, sensor_phi, sensor_gamma, command1, command2, t_out):
-    """Move the state one step under the commands held over it."""
-    (dt, i_max, driver_gain, v_dt_l, vfw_dt_l, r_dt_l, mag_gain, bw_a, bw_beta, bw_gamma,
-     rate_dep, rate_ref, field_sat, i_field, carlson, k1, k2, drag, ratio,
-     t_range, t_lsb, i_lsb, t_noise, i_noise) = pk
-    # sensor: one sample of delay, then the shaft mode driven by the true torque
-    state[8] = state[6]
-    z0 = sensor_phi[0, 0] * state[6] + sensor_phi[0, 1] * state[7] + sensor_gamma[0] * t_out
-    z1 = sensor_phi[1, 0] * state[6] + sensor_phi[1, 1] * state[7] + sensor_gamma[1] * t_out
-    state[6] = z0
-    state[7] = z1
-    for j in range(2):
-        command = min(max(command1 if j == 0 else command2, 0.0), i_max)
-        i = state[j]
-        step = (command - i) * driver_gain
-        step = min(max(step, -vfw_dt_l - r_dt_l * i), v_dt_l - r_dt_l * i)
-        i_new = max(i + step, 0.0)
-        x = state[2 + j]
-        x_new = x + (i_new - x) * mag_gain
-        dx = x_new - x
-        h = state[4 + j]
-        if dx != 0.0:
-            amplitude = bw_a * (1.0 + rate_dep * np.tanh(abs(dx) / dt / rate_ref))
-            kappa = bw_beta * np.sign(dx) + bw_gamma * np.sign(h)
-            h_inf = amplitude / kappa
-            h = h_inf + (h - h_inf) * np.exp(-kappa * dx)
-        state[j] = i_new
-        state[2 + j] = x_new
-        state[4 + j] = h
-
-
-@numba.njit(cache=True)
-def _run(state, pk, sensor_phi, sensor_gamma, commands, noise, out):
-    """Measure, then advance by one command, for each row of commands."""
-    for k in range(commands.shape[0]):
-        _measure(state, pk, noise[k], out[k])
-        _advance(state, pk, sensor_phi, sensor_gamma, commands[k, 0], commands[k, 1],
-                 out[k, 11])
 
 
 @dataclass
@@ -155,19 +90,21 @@ class BenchPlant:
         continuous[:2, :2] = [[0.0, 1.0], [-wn**2, -2 * zeta * wn]]
         continuous[1, 2] = wn**2
         discrete = expm(continuous * dt)  # exact ZOH of the shaft mode
-        self._phi = np.ascontiguousarray(discrete[:2, :2])
-        self._gamma = np.ascontiguousarray(discrete[:2, 2])
+        self._sensor = tuple(float(v) for v in (*discrete[:2, :2].ravel(), *discrete[:2, 2]))
         self.reset()
 
     def reset(self) -> None:
         """Back to rest at step 0 with the random stream restarted from the seed."""
-        self._state = np.zeros(_STATE_SIZE)
-        self._state[_H:_H + 2] = 0.0
         # the sensor starts settled on the idle output torque (drag of both clutches)
         idle = self._packed[17] * (self._packed[18] + 1.0)
-        self._state[_Z] = idle
-        self._state[_DELAY] = idle
+        state = [0.0] * _STATE_SIZE
+        state[_Z] = state[_DELAY] = idle
+        self._state = tuple(state)
         self._rng = np.random.default_rng(self.seed)
+        # step() takes its three normals from blocks drawn ahead (one draw of three cost 3 us
+        # a sample); the stream is the same however it is cut, and simulate() takes what is
+        # left of the block first
+        self._noise, self._noise_at = [], 0
         self.step_index = 0
         self._row = None
 
@@ -177,19 +114,23 @@ class BenchPlant:
         Returns (measured currents (2,), measured torque, ground truth at this step).
         """
         if self._row is None:
-            self._row = np.empty(_OUT_SIZE)
-            _measure(self._state, self._packed, self._rng.standard_normal(3), self._row)
+            at = self._noise_at
+            if at == len(self._noise):
+                self._noise, at = self._rng.standard_normal(3 * _NOISE_BLOCK_ROWS).tolist(), 0
+            noise = self._noise
+            self._noise_at = at + 3
+            self._row = kernels.measure(self._state, self._packed, noise[at], noise[at + 1],
+                                        noise[at + 2])
         row = self._row
-        return row[:2].copy(), float(row[2]), dict(zip(TRUTH_FIELDS, row[3:].tolist(),
-                                                       strict=True))
+        return np.array(row[:2]), row[2], dict(zip(TRUTH_FIELDS, row[3:], strict=True))
 
     def advance(self, command_a) -> None:
         """Apply command_a (2,) over the current step and move to the next."""
         if self._row is None:
             self.sample()
-        command = np.asarray(command_a, dtype=float)
-        _advance(self._state, self._packed, self._phi, self._gamma, float(command[0]),
-                 float(command[1]), float(self._row[11]))
+        command1, command2 = command_a
+        self._state = kernels.advance(self._state, self._packed, self._sensor,
+                                      float(command1), float(command2), self._row[11])
         self._row = None
         self.step_index += 1
 
@@ -201,12 +142,17 @@ class BenchPlant:
 
     def simulate(self, commands_a: np.ndarray) -> PlantTrace:
         """Run a whole command sequence (N x 2); identical to N calls of step()."""
+        from mrfdct_ros.plant import batch  # numba: only where whole sequences run
+
         if self._row is not None:
             raise RuntimeError('simulate() after sample(): finish the step with advance()')
         commands = np.ascontiguousarray(commands_a, dtype=float).reshape(-1, 2)
-        noise = self._rng.standard_normal((commands.shape[0], 3))
+        ahead = np.array(self._noise[self._noise_at:]).reshape(-1, 3)[:commands.shape[0]]
+        self._noise_at += ahead.size
+        noise = np.concatenate([ahead, self._rng.standard_normal(
+            (commands.shape[0] - len(ahead), 3))])
         out = np.empty((commands.shape[0], _OUT_SIZE))
-        _run(self._state, self._packed, self._phi, self._gamma, commands, noise, out)
+        self._state = batch.run(self._state, self._packed, self._sensor, commands, noise, out)
         self.step_index += commands.shape[0]
         truth = {name: out[:, 3 + j].copy() for j, name in enumerate(TRUTH_FIELDS)}
         return PlantTrace(out[:, :2].copy(), out[:, 2].copy(), truth)

@@ -116,8 +116,29 @@ def test_same_seed_same_output_and_step_equals_batch():
     assert np.array_equal(a.measured_torque_nm, b.measured_torque_nm)
     assert not np.array_equal(a.measured_torque_nm, run(commands, seed=8).measured_torque_nm)
     plant = BenchPlant(seed=7)
-    stepped = np.array([plant.step(c)[1] for c in commands])
-    assert np.array_equal(stepped, a.measured_torque_nm)
+    stepped = [plant.step(c) for c in commands]
+    assert np.array_equal([s[1] for s in stepped], a.measured_torque_nm)
+    # the node's plain-Python step and the compiled batch: the same numbers to the bit
+    assert np.array_equal([s[0] for s in stepped], a.measured_current_a)
+    for name, values in a.truth.items():
+        assert np.array_equal([s[2][name] for s in stepped], values), name
+
+
+def test_steps_and_batches_interleave_on_one_random_stream():
+    """step() draws its noise in blocks ahead; simulate() takes what is left of one first."""
+    commands = np.repeat(np.random.default_rng(1).uniform(0, 2, (100, 2)), 10, axis=0)
+    whole = run(commands, seed=3)
+    plant = BenchPlant(seed=3)
+    torque = [plant.step(c)[1] for c in commands[:5]]
+    torque += list(plant.simulate(commands[5:300]).measured_torque_nm)  # within the block
+    torque += [plant.step(c)[1] for c in commands[300:310]]
+    torque += list(plant.simulate(commands[310:900]).measured_torque_nm)  # past it
+    torque += [plant.step(c)[1] for c in commands[900:]]
+    assert plant.step_index == len(commands)
+    assert np.array_equal(torque, whole.measured_torque_nm)
+    plant.reset()
+    assert np.array_equal([plant.step(c)[1] for c in commands[:20]],
+                          whole.measured_torque_nm[:20])
 
 
 def test_bad_parameters_are_named(tmp_path):
