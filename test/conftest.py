@@ -26,8 +26,8 @@ def _reserve_domain():
             self.value = start
 
         def __call__(self):
-            self.value += 1
-            return (self.value % 100) + 1
+            self.value += 1  # ROS_DOMAIN_ID first, then the next ones (1..100)
+            return ((self.value - 1) % 100) + 1
 
     context = domain_id(_From())
     os.environ['ROS_DOMAIN_ID'] = str(context.__enter__())
@@ -43,3 +43,15 @@ def ros_env():
     env = dict(os.environ)
     env['PYTHONUNBUFFERED'] = '1'
     return env
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Stop the ros2 daemon that this run's `ros2` commands started in its domain."""
+    try:
+        from ros2cli.node.daemon import shutdown_daemon
+    except ImportError:  # no ros2 CLI: its tests skipped, no daemon was started
+        return
+    try:
+        shutdown_daemon(None, timeout=10.0)
+    except Exception as exc:  # noqa: BLE001 - cleanup after the run: report, do not fail it
+        print(f'\nros2 daemon of domain {os.environ["ROS_DOMAIN_ID"]} not stopped: {exc}')
