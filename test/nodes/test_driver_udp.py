@@ -63,10 +63,11 @@ def diag_values(diagnostics):
     return {}
 
 
-def command_for(g, pub, value, seconds):
+def command_for(g, pub, value, seconds, until=None):
+    """Command value for seconds of wall time, or (until given) until until() holds."""
     assert g.spin_until(lambda: pub.get_subscription_count() > 0, 30), 'driver not matched'
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not (until is not None and until()):
         # a command answers the latest measurement (the driver refuses any other)
         index = g.measurements[-1].sample_index if g.measurements else 0
         pub.publish(ClutchCurrents(sample_index=index, clutch1_current_a=value,
@@ -189,8 +190,9 @@ def test_a_stray_far_ahead_sequence_number_is_resynchronised(bench_graph):
     command_for(g, pub, 1.0, 0.5)
     bench.mode = 'jump'  # one datagram 2^31 - 1 ahead: every later one looks old
     count = len(measurements)
-    command_for(g, pub, 1.0, 1.0)
-    # the documented rule: 20 consecutive refused datagrams in sequence resynchronise
+    # the documented rule: 20 consecutive refused datagrams in sequence resynchronise (on a
+    # loaded machine a second of wall time carried only 34 exchanges: wait for the count)
+    command_for(g, pub, 1.0, 30.0, until=lambda: len(measurements) > count + 100)
     assert len(measurements) > count + 100, 'feedback did not come back without a reset'
     assert g.spin_until(lambda: diag_values(diagnostics).get('udp_resyncs') == '1',
                         5), str(diag_values(diagnostics))

@@ -38,6 +38,7 @@ class ScriptedController:
         self.answered = 0
         self.last_answered = None
         self.measurements, self.truth = [], []
+        self.newest_watchdog = -1  # sample index of the newest measurement with the bit
         self.pub = graph.node.create_publisher(ClutchCurrents, '/bench/current_command',
                                                STREAM_QOS)
         self.subs = [
@@ -62,6 +63,8 @@ class ScriptedController:
             return
         self.measurements.append(msg)
         k = msg.sample_index
+        if msg.status & STATUS.STATUS_WATCHDOG:
+            self.newest_watchdog = k
         if self.stop_after is None or self.answered < self.stop_after:
             self.answered += 1
             self.last_answered = k
@@ -183,7 +186,10 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
     # of wall time the driver answers the waiting step itself; realtime: after
     # watchdog_timeout_s (here 200 ms) of samples.
-    assert g.spin_until(lambda: ctl.last_index() >= stopped + 400, 60), g.logs()
+    # This process may trail the driver by more than the 200 samples (a loaded run saw the
+    # driver's watchdog in its log, but not yet the flagged samples): wait for them.
+    assert g.spin_until(lambda: ctl.last_index() >= stopped + 400 and
+                        ctl.newest_watchdog > stopped, 60), g.logs()
     assert max(t.clutch1_coil_current_a for t in ctl.truth) > 1.3
     after = [m.sample_index for m in ctl.measurements
              if m.status & STATUS.STATUS_WATCHDOG and m.sample_index > stopped]
