@@ -5,7 +5,6 @@ import time
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.srv import ListParameters
 from rclpy.experimental import EventsExecutor
 
 from helpers import processes
@@ -99,40 +98,12 @@ class Graph:
         assert client.wait_for_service(timeout_sec=timeout), self.logs()
         spinner = Spinner(self)
         try:
-            self._wait_until_server_matched(client, timeout)
             response = client.call(request, timeout_sec=timeout)
         finally:
             spinner.stop()
         assert response is not None, \
             f'no response from {client.service_name} in {timeout} s\n{self.logs()}'
         return response
-
-    def _wait_until_server_matched(self, client, timeout):
-        """Until the server's process has matched this client's response reader.
-
-        wait_for_service says only that this side sees the server. A server that has not
-        matched the client's response reader yet drops the response after a short wait
-        (rmw_fastrtps: 'client will not receive response'; seen for a capture started on a
-        just-started identifier under load), and the call has had its effect. So first a
-        client created after this one calls the server node's list_parameters, which does
-        nothing, until it is answered: this process announces its readers in order, so the
-        server has then matched the earlier one too.
-        """
-        server = [f"{ns.rstrip('/')}/{name}"
-                  for name, ns in self.node.get_node_names_and_namespaces()
-                  if any(s == client.service_name for s, _ in
-                         self.node.get_service_names_and_types_by_node(name, ns))]
-        if not server:  # not on this process's graph yet: wait_for_service saw it, go on
-            return
-        probe = self.node.create_client(ListParameters, f'{server[0]}/list_parameters')
-        try:
-            deadline = time.monotonic() + timeout
-            assert probe.wait_for_service(timeout_sec=timeout), self.logs()
-            while probe.call(ListParameters.Request(depth=1), timeout_sec=1.0) is None:
-                assert time.monotonic() < deadline, \
-                    f'{server[0]} never answered list_parameters\n{self.logs()}'
-        finally:
-            self.node.destroy_client(probe)
 
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)

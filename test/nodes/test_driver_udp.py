@@ -80,7 +80,9 @@ def test_normal_exchange(bench_graph):
     assert g.spin_until(lambda: len(measurements) > 50, 30), g.logs()
     command_for(g, pub, 1.2, 1.0)
     assert bench.commands[-1].clutch1_current_a == pytest.approx(1.2, abs=1e-6)
-    assert bench.commands[-1].flags == 0
+    # not in the safe state (bit 0); bit 1 (`answers` valid) depends on whether the last
+    # datagram answered a feedback or was the timer's resend: a loaded run's answered one
+    assert not bench.commands[-1].flags & 1, bench.commands[-1]
     assert measurements[-1].output_torque_nm == pytest.approx(10 + 30 * 1.2, abs=1e-4)
     seqs = [c.sequence for c in bench.commands]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
