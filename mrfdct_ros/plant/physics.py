@@ -33,7 +33,7 @@ CARLSON_FIELD = kernels.CARLSON_FIELD
 
 # State vector: coil currents (2), magnetising currents (2), hysteresis (2), sensor mode (2),
 # delayed sensor reading (1).
-_I, _X, _H, _Z, _DELAY = 0, 2, 4, 6, 8
+_Z, _DELAY = 6, 8  # where reset() settles the sensor
 _STATE_SIZE = 9
 # Output row: measured i1, i2, torque; then the ground truth.
 TRUTH_FIELDS = ('clutch1_coil_current_a', 'clutch2_coil_current_a',
