@@ -12,6 +12,10 @@
                                   # before the driver answers it with the safe state itself (long
                                   # enough that a busy machine's stalls do not change a run)
     sim_feedback_timeout_s: 1.5   # sim: no plant sample for this long (wall) while armed: fault
+    estop_startup_hold_s: 1.0     # start-up: wait this long (wall) for a latched emergency_stop
+                                  # before measuring and commanding (one arriving ends the wait)
+    estop_state_max_wait_s: 5.0   # a matched latched e-stop publisher's missing state counts as
+                                  # asserted (not latched) for at most this long
     safe_ramp_time_s: 0.1         # from the limit to zero, at most
     tie_up_threshold_a: 0.3       # both clutches above this outside an announced shift: fault
     tie_up_time_s: 0.01

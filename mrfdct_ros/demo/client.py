@@ -21,7 +21,7 @@ from mrfdct_interfaces.msg import (
 )
 from mrfdct_interfaces.srv import StartCapture, StartScenario, StopCapture
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import ListParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile
@@ -32,7 +32,8 @@ from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 RECORD_QOS = QoSProfile(history=STREAM_QOS.history, depth=20000,
                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
 
-__all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError']
+__all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError',
+           'wait_until_server_matched']
 
 # A run is held this many samples after its last one: the bag and the window end past it.
 RUN_TAIL_SAMPLES = 20
@@ -47,6 +48,51 @@ _PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
 
 class DemoError(RuntimeError):
     """A step of the demo failed (the text says which and why)."""
+
+
+def _server_node(node, service_name: str) -> str | None:
+    """Fully qualified name of the node in the graph that serves service_name, if seen."""
+    for name, namespace in node.get_node_names_and_namespaces():
+        try:
+            services = node.get_service_names_and_types_by_node(name, namespace)
+        except Exception:  # noqa: BLE001 (a node that left the graph meanwhile)
+            continue
+        if any(service == service_name for service, _ in services):
+            return f"{namespace.rstrip('/')}/{name}"
+    return None
+
+
+def wait_until_server_matched(node, service_name: str, spin_until, timeout_s: float = 30.0,
+                              attempt_s: float = 1.0) -> bool:
+    """Wait until the process serving service_name has matched node's existing clients.
+
+    A client sees a new server as ready before the server has matched the client's response
+    reader; a request sent then is served, but rmw_fastrtps drops its response after 100 ms
+    ('client will not receive response'), which was seen with a just-started node on a busy
+    machine. This node announces its readers in one ordered discovery stream, so a probe
+    client made after them, answered by the server node's list_parameters (idempotent, asked
+    again until answered), proves the server has matched every reader made before it.
+    spin_until(predicate, seconds) spins node's executor and says whether predicate held.
+    """
+    deadline = time.monotonic() + timeout_s
+    server = None
+    while server is None:
+        server = _server_node(node, service_name)
+        if server is None and (time.monotonic() > deadline or
+                               spin_until(lambda: False, 0.05)):
+            return False
+    probe = node.create_client(ListParameters, f'{server}/list_parameters')
+    try:
+        while time.monotonic() < deadline:
+            if not spin_until(probe.service_is_ready, attempt_s):
+                continue
+            future = probe.call_async(ListParameters.Request(depth=1))
+            if spin_until(future.done, attempt_s):
+                return True
+            probe.remove_pending_request(future)  # dropped: ask again
+        return False
+    finally:
+        node.destroy_client(probe)
 
 
 class BenchClient:
@@ -81,6 +127,7 @@ class BenchClient:
         self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
         self.shift_client = ActionClient(node, Shift, f'{self.ns}/shift')
         self._clients: dict[str, object] = {}
+        self._matched_services: set[str] = set()  # whose server has matched their client
         self.health = None  # called while spinning; raises DemoError if a node died
 
     # --- recording -----------------------------------------------------------------------
@@ -114,13 +161,19 @@ class BenchClient:
 
     def spin_until(self, predicate, timeout_s: float, what: str) -> None:
         """Spin until predicate() holds; DemoError naming `what` after timeout_s."""
+        if not self._spun_until(predicate, timeout_s):
+            raise DemoError(f'timed out after {timeout_s:.0f} s waiting for {what}')
+
+    def _spun_until(self, predicate, timeout_s: float) -> bool:
+        """Spin until predicate() holds (True) or timeout_s has passed (False)."""
         deadline = time.monotonic() + timeout_s
         while not predicate():
             if self.health is not None:
                 self.health()
             if time.monotonic() > deadline:
-                raise DemoError(f'timed out after {timeout_s:.0f} s waiting for {what}')
+                return False
             self.executor.spin_once(timeout_sec=0.01)
+        return True
 
     def spin_for(self, seconds: float) -> None:
         """Spin (handle callbacks) for a while."""
@@ -166,7 +219,15 @@ class BenchClient:
                   'with a new client', flush=True)
             self.node.destroy_client(client)
             client = self._clients[name] = self.node.create_client(srv_type, name)
+            self._matched_services.discard(name)
+        if name not in self._matched_services:
+            if not wait_until_server_matched(self.node, name, self._spun_until,
+                                             max(deadline - time.monotonic(), 1.0)):
+                raise DemoError(f'timed out after {timeout_s:.0f} s waiting for the server of '
+                                f'{name} to match this client')
+            self._matched_services.add(name)
         return self._future(client.call_async(request), timeout_s, f'service {name}')
+
 
     # --- the nodes' interfaces -----------------------------------------------------------
 

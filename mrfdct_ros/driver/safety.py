@@ -87,6 +87,7 @@ class SafetySupervisor:
         self.shift_expiries = 0
         self.stuck_since_s: float | None = None
         self.estop_asserted = False
+        self.estop_unknown = False  # a latched e-stop's state is on its way (not latched)
         self.tie_up_since_s: float | None = None
         self.watchdog_trips = 0
         self.watchdog_active = False
@@ -157,6 +158,10 @@ class SafetySupervisor:
         if asserted:
             self.latch('emergency_stop', 'emergency stop asserted')
 
+    def set_estop_unknown(self, unknown: bool) -> None:
+        """The e-stop state is not known yet: counted as asserted, without latching."""
+        self.estop_unknown = bool(unknown)
+
     def set_shift_active(self, active: bool, now_s: float, time_left_s: float = 0.0) -> None:
         """A shift announcement: both clutches may carry current, for time_left_s at most.
 
@@ -191,9 +196,11 @@ class SafetySupervisor:
         # inputs, not faults: they survive a reset
         shift = self.shift_active, self.shift_until_s, self.shift_expiries
         stalls = self.stalls, self.longest_stall_s
+        unknown = self.estop_unknown
         self.__post_init__()
         self.shift_active, self.shift_until_s, self.shift_expiries = shift
         self.stalls, self.longest_stall_s = stalls
+        self.estop_unknown = unknown
         return True, f'cleared {cleared}' if cleared else 'no faults to clear'
 
     # --- output --------------------------------------------------------------------------
@@ -205,13 +212,13 @@ class SafetySupervisor:
 
     @property
     def safe_state(self) -> bool:
-        """Output is being driven to zero (a latched fault or the watchdog)."""
-        return bool(self.latched) or self.watchdog_active
+        """Output is being driven to zero (a latched fault, the watchdog, an unknown e-stop)."""
+        return bool(self.latched) or self.watchdog_active or self.estop_unknown
 
     def status(self) -> int:
         """BenchMeasurement status bits."""
         bits = Status.WATCHDOG if self.watchdog_active else 0
-        if 'emergency_stop' in self.latched:
+        if 'emergency_stop' in self.latched or self.estop_unknown:
             bits |= Status.EMERGENCY_STOP
         if 'tie_up' in self.latched:
             bits |= Status.TIE_UP

@@ -8,6 +8,10 @@ measurement (calibrated BenchMeasurement with status bits) and /diagnostics. Bac
 * udp: the bench controller protocol of docs/udp_protocol.md: feedback is read and published
   as it arrives (a receive thread), a command datagram goes out as the controller's command
   arrives, and a timer resends the current output when none went out for keepalive_period_s.
+At start-up the e-stop state is unknown until a latched emergency_stop arrives or
+estop_startup_hold_s has passed: until then nothing is measured or commanded (a lockstep plant
+waits at its first step); later, a matched latched publisher whose state is still on its way
+counts as an asserted e-stop (driver/estop_watch.py).
 All limits, the watchdog, the tie-up interlock and plausibility live in driver/safety.py.
 """
 
@@ -27,7 +31,7 @@ from rclpy.qos import qos_policy_name_from_kind
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from mrfdct_ros.driver import SafetyConfig, SafetySupervisor
+from mrfdct_ros.driver import LatchedEstopWatch, SafetyConfig, SafetySupervisor
 from mrfdct_ros.driver import udp_protocol as proto
 from mrfdct_ros.driver.udp_link import UdpLink
 from mrfdct_ros.nodes.common import (
@@ -89,7 +93,16 @@ def _parameter_specs() -> dict[str, tuple]:
              'sim_feedback_timeout_s': (
                  1.5, 'sim: wall time without a plant sample (a lockstep plant offers a '
                  'waiting step again every 0.5 s) after which a feedback fault latches, while '
-                 'armed (the sample clock stops with the plant), s')}
+                 'armed (the sample clock stops with the plant), s'),
+             'estop_startup_hold_s': (
+                 1.0, 'wall time after start-up for a latched emergency_stop to arrive over '
+                 'discovery; until one does (or this has passed), the e-stop state is unknown: '
+                 'no measurement is published, no command accepted and the coils get zero; '
+                 '0 = no wait, s', True, Range(0.0, 30.0)),
+             'estop_state_max_wait_s': (
+                 5.0, 'a matched latched emergency_stop publisher whose state has not arrived '
+                 'counts as an asserted e-stop (not latched) for at most this long, s', True,
+                 Range(0.1, 60.0))}
     # the coil ceiling is hardware: read-only, so no live set can raise the limits past it
     specs.update({f.name: (f.default, f'safety: {f.name} (unit in the name)',
                            f.name == 'coil_max_current_a')
@@ -155,7 +168,7 @@ class DriverNode(Node):
         self.supervisor = SafetySupervisor(_safety_config(values))
         self.calibration = {k: float(values[k]) for k in _CALIBRATION}
         self.counts = {'commands': 0, 'measurements': 0, 'duplicates': 0, 'udp_bad': 0,
-                       'foreign_commands': 0, 'command_conflicts': 0}
+                       'foreign_commands': 0, 'command_conflicts': 0, 'held_commands': 0}
         self.command_window = int(values['command_index_window'])
         self.latest_measurement_index: int | None = None
         self._last_command = (None, 0.0, 0.0)  # (sample_index, clutch1, clutch2)
@@ -168,6 +181,14 @@ class DriverNode(Node):
         self.last_sample_wall = None  # sim: wall time of the latest plant sample
         self.qos_incompatible: dict[str, str] = {}  # topic -> what was offered
         self._shift_expiries = 0
+        # A driver must not drive the coils before it could have heard a latched e-stop: the
+        # latched sample arrives only once discovery has matched its publisher.
+        self.estop_watch = LatchedEstopWatch(time.monotonic(),
+                                             float(values['estop_startup_hold_s']),
+                                             float(values['estop_state_max_wait_s']))
+        self.supervisor.set_estop_unknown(self.estop_watch.holding)
+        self._started = False  # the start-up wait for the e-stop state is over
+        self._held_raw: BenchMeasurement | None = None  # sim: the step waiting meanwhile
         self.measurement_pub = self.create_publisher(BenchMeasurement, 'measurement',
                                                      RECORDED_STREAM_QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -176,9 +197,10 @@ class DriverNode(Node):
         # E-stop from any reliable publisher: a latched one (heard at start-up too) and a
         # volatile one such as `ros2 topic pub`, which a transient-local reader cannot match.
         # Only the volatile reader reports offers it cannot hear (best-effort ones).
-        self.create_subscription(Bool, 'emergency_stop', self._on_estop, LATCHED_QOS,
+        self.create_subscription(Bool, 'emergency_stop', self._on_latched_estop, LATCHED_QOS,
                                  event_callbacks=SubscriptionEventCallbacks(
                                      incompatible_qos=lambda _: None,
+                                     matched=self._on_latched_estop_matched,
                                      use_default_callbacks=False))
         self.create_subscription(Bool, 'emergency_stop', self._on_estop, STREAM_QOS,
                                  event_callbacks=self._safety_events('emergency_stop'))
@@ -232,6 +254,9 @@ class DriverNode(Node):
 
     @_locked
     def _on_command(self, msg: ClutchCurrents) -> None:
+        if self._starting():
+            self.counts['held_commands'] += 1
+            return
         # One closed loop drives the coils: a command answers a recent measurement. Anything
         # else (a second publisher, `ros2 topic pub`) is refused and reported.
         latest, k = self.latest_measurement_index, msg.sample_index
@@ -264,11 +289,44 @@ class DriverNode(Node):
             self._send_command(now, answers=k)
 
     @_locked
+    def _on_latched_estop_matched(self, event) -> None:
+        self._estop_event(self.estop_watch.publisher_matched(time.monotonic(),
+                                                             event.current_count))
+
+    @_locked
+    def _on_latched_estop(self, msg: Bool) -> None:
+        self._set_estop(msg)  # first: a start-up that this ends must not command
+        self._estop_event(self.estop_watch.sample(time.monotonic()))
+
+    @_locked
     def _on_estop(self, msg: Bool) -> None:
+        self._set_estop(msg)
+        if msg.data:  # a volatile release says nothing about latched publishers
+            self._estop_event(self.estop_watch.asserted())
+
+    def _set_estop(self, msg: Bool) -> None:
         was_latched = 'emergency_stop' in self.supervisor.latched
         self.supervisor.set_emergency_stop(msg.data)
         if msg.data and not was_latched:
             self.get_logger().error('emergency stop asserted: currents to zero, latched')
+
+    def _starting(self) -> bool:
+        """True while the start-up wait for the e-stop state lasts (advanced to now)."""
+        self._estop_event(self.estop_watch.update(time.monotonic()))
+        return self.estop_watch.starting
+
+    def _estop_event(self, event: str | None) -> None:
+        self.supervisor.set_estop_unknown(self.estop_watch.holding)
+        if event is None:
+            return
+        if self.estop_watch.starting or self._started:  # a wait abandoned later on
+            self.get_logger().warn(event)
+            return
+        self._started = True
+        self.get_logger().info(f'e-stop state known ({event}): measurements and commands flow')
+        held, self._held_raw = self._held_raw, None
+        if held is not None:  # the lockstep plant waits at this step: offer it now
+            self._handle_raw(held)
 
     @_locked
     def _on_gear_state(self, msg: GearState) -> None:
@@ -328,6 +386,12 @@ class DriverNode(Node):
 
     @_locked
     def _on_raw(self, msg: BenchMeasurement) -> None:
+        if self._starting():
+            self._held_raw = msg
+            return
+        self._handle_raw(msg)
+
+    def _handle_raw(self, msg: BenchMeasurement) -> None:
         if msg.sample_index == self.last_index:
             # The lockstep plant offering a step again (nobody answered it yet): pass it on
             # so that a controller that joined late sees it too.
@@ -357,6 +421,8 @@ class DriverNode(Node):
 
     @_locked
     def _on_silence_check(self) -> None:
+        if self._starting():
+            return
         # The sample clock stops with the plant, so a dead plant is seen on wall time only
         # (a live lockstep plant offers a waiting step again every 0.5 s). Checked while
         # armed only: a disarmed driver commands nothing.
@@ -414,7 +480,7 @@ class DriverNode(Node):
         # The receive thread: publish the sample at once, the controller answers it. The
         # publish (the longest part) runs outside the lock, so a command is not held up.
         with self.lock:
-            msg = self._feedback_measurement(data)
+            msg = None if self._starting() else self._feedback_measurement(data)
         if msg is not None:
             self.measurement_pub.publish(msg)
 
@@ -448,6 +514,7 @@ class DriverNode(Node):
         # out as they arrive (_on_command); keepalive_period_s without one sends the current
         # output again (the last command through the limits, or the ramp to zero).
         now = time.monotonic()
+        self._starting()  # the e-stop wait advances on time too
         # Before the bench's first answer the driver is waiting for it, which is no fault:
         # the silence clock starts with the first valid feedback.
         before = set(self.supervisor.latched)
@@ -495,6 +562,13 @@ class DriverNode(Node):
         elif self.qos_incompatible:
             level = DiagnosticStatus.ERROR
             message = 'incompatible QoS offered on ' + ', '.join(sorted(self.qos_incompatible))
+        elif self.estop_watch.starting:
+            level = DiagnosticStatus.WARN
+            message = 'start-up: waiting for a latched emergency_stop (coils at zero)'
+        elif self.estop_watch.awaiting:
+            level = DiagnosticStatus.WARN
+            message = ('a latched emergency_stop publisher has not delivered its state yet: '
+                       'counted as asserted')
         elif sup.watchdog_active:
             level, message = DiagnosticStatus.WARN, 'watchdog: no fresh current command'
         else:
@@ -516,6 +590,8 @@ class DriverNode(Node):
                   'output_a': f'{sup.output_a[0]:.4f},{sup.output_a[1]:.4f}',
                   'faults': ','.join(sorted(sup.latched)) or 'none',
                   'watchdog_trips': str(sup.watchdog_trips), 'status_bits': str(sup.status()),
+                  'estop_state_known': str(not self.estop_watch.holding).lower(),
+                  'estop_waits_abandoned': str(self.estop_watch.gave_up),
                   'shift_active': str(sup.shift_active).lower(),
                   'shift_expiries': str(sup.shift_expiries),
                   'qos_incompatible': '; '.join(f'{k}: {v}' for k, v in

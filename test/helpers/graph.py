@@ -1,6 +1,5 @@
 """Run mrfdct_ros nodes as separate processes (as `ros2 run` would) and talk to them."""
 
-import threading
 import time
 from pathlib import Path
 
@@ -8,6 +7,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 
 from helpers import processes
+from mrfdct_ros.demo.client import wait_until_server_matched
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -94,16 +94,16 @@ class Graph:
             self.node.destroy_subscription(sub)
 
     def call(self, client, request, timeout=30.0):
-        """Blocking service call while a background thread spins this graph's executor."""
-        assert client.wait_for_service(timeout_sec=timeout), self.logs()
-        spinner = Spinner(self)
-        try:
-            response = client.call(request, timeout_sec=timeout)
-        finally:
-            spinner.stop()
-        assert response is not None, \
-            f'no response from {client.service_name} in {timeout} s\n{self.logs()}'
-        return response
+        """Service call: once the server has matched the client, so that no response is lost."""
+        name = client.srv_name
+        assert self.spin_until(client.service_is_ready, timeout), \
+            f'service {name} not available in {timeout} s\n{self.logs()}'
+        assert wait_until_server_matched(self.node, name, self.spin_until, timeout), \
+            f'the server of {name} did not match the client in {timeout} s\n{self.logs()}'
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), \
+            f'no response from {name} in {timeout} s\n{self.logs()}'
+        return future.result()
 
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
@@ -141,20 +141,3 @@ class _Counter:
     def __call__(self):
         self.value += 1
         return (self.value - 1) % 100 + 1
-
-
-class Spinner:
-    """Spin a graph's executor in a background thread (for blocking service calls)."""
-
-    def __init__(self, graph):
-        self.graph, self.running = graph, True
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-
-    def _run(self):
-        while self.running:
-            self.graph.executor.spin_once(timeout_sec=0.01)
-
-    def stop(self):
-        self.running = False
-        self.thread.join()

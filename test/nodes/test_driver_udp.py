@@ -39,10 +39,13 @@ def bench_graph(ros_env, tmp_path, request):
     g.measurements = measurements
     g.node.create_subscription(BenchMeasurement, '/bench/measurement', measurements.append,
                                STREAM_QOS)
-    diag_sub = g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append,
-                                          10)
+    g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     command_pub = g.node.create_publisher(ClutchCurrents, '/bench/current_command', STREAM_QOS)
-    assert g.spin_until(lambda: diag_sub.get_publisher_count() > 0, 30), g.logs()
+    # past the driver's start-up wait for a latched e-stop (1 s), the loop is open; a test of
+    # that wait (it sets its length) watches it itself
+    if 'estop_startup_hold_s' not in overrides:
+        assert g.spin_until(
+            lambda: diag_values(diagnostics).get('estop_state_known') == 'true', 30), g.logs()
     yield g, bench, measurements, diagnostics, command_pub
     logs = g.logs()
     codes = g.close()
@@ -87,6 +90,40 @@ def test_normal_exchange(bench_graph):
     seqs = [c.sequence for c in bench.commands]
     assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
     assert g.spin_until(lambda: diag_values(diagnostics).get('faults') == 'none', 5)
+
+
+@pytest.mark.parametrize('bench_graph', [{'estop_startup_hold_s': 5.0}], indirect=True)
+def test_until_the_e_stop_state_is_known_the_bench_gets_only_the_safe_state(bench_graph):
+    g, bench, measurements, diagnostics, pub = bench_graph
+
+    def stamp(msg):
+        return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+    def waiting():
+        return [d for d in diagnostics if any(kv.key == 'estop_state_known' and
+                                              kv.value == 'false' for kv in d.status[0].values)]
+    assert g.spin_until(lambda: waiting(), 30), g.logs()
+    snapshots = []  # (wall time, commands the bench had then), while commanding 1 A
+    while diag_values(diagnostics).get('estop_state_known') == 'false':
+        assert len(snapshots) < 1000, 'the start-up wait did not end'
+        snapshots.append((time.time(), len(bench.commands)))
+        pub.publish(ClutchCurrents(sample_index=0, clutch1_current_a=1.0))
+        g.spin_until(lambda: False, 0.01)
+    # the driver said it was waiting at `last_waiting` (its clock is this machine's): what the
+    # bench had received before then came from the wait
+    last_waiting = stamp(waiting()[-1])
+    held = bench.commands[:max(n for t, n in snapshots if t < last_waiting)]
+    assert len(held) > 100  # the keep-alive: seconds at one every 5 ms
+    assert all(c.flags & 1 and c.clutch1_current_a == 0.0 for c in held), \
+        [c for c in held if not c.flags & 1 or c.clutch1_current_a][:3]
+    assert all(stamp(m) > last_waiting for m in measurements), \
+        'a measurement before the e-stop state was known'
+    assert int(diag_values(diagnostics)['held_commands']) > 0
+    assert 'no latched emergency_stop within estop_startup_hold_s (5.0 s)' in g.logs()
+    # then the loop is open: feedback is published and commands reach the bench
+    assert g.spin_until(lambda: len(measurements) > 5, 30), g.logs()
+    command_for(g, pub, 1.0, 10.0, until=lambda: bench.commands[-1].clutch1_current_a > 0.99)
+    assert not bench.commands[-1].flags & 1
 
 
 @pytest.mark.parametrize('bench_graph', [{'keepalive_period_s': 0.05}], indirect=True)

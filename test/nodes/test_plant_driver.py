@@ -208,6 +208,7 @@ def test_emergency_stop_latches_until_reset(graph):
     g = graph()
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
     estop = g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)
+    estop.publish(Bool(data=False))  # an e-stop node's released state
     reset = g.node.create_client(Trigger, '/bench/driver/reset')
     assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
     assert ctl.truth[-1].clutch1_coil_current_a > 0.9
@@ -234,6 +235,22 @@ def test_emergency_stop_latches_until_reset(graph):
     assert not any(status & STATUS.STATUS_EMERGENCY_STOP for status in after)
     assert sum(status == STATUS.STATUS_OK for status in after) >= 0.95 * len(after), after
     assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
+
+
+def test_a_latched_e_stop_publisher_without_a_state_counts_as_asserted_for_a_while(graph):
+    # a latched publisher whose state has not arrived may be an asserted e-stop on its way
+    g = graph(driver_params={'estop_state_max_wait_s': 1.0})
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
+    assert ctl.truth[-1].clutch1_coil_current_a > 0.9
+    g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)  # it never publishes
+    assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP,
+                        30), g.logs()
+    assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 30)
+    # then it is no longer waited for: the loop resumes without a reset
+    assert g.spin_until(lambda: 'sent no state in 1.0 s' in g.logs(), 30), g.logs()
+    assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a > 0.9, 30), g.logs()
+    assert not ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP
 
 
 def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
@@ -392,8 +409,42 @@ def test_a_latched_emergency_stop_is_heard_at_start_up(ros_env, tmp_path):
         # the latched driver answers the plant's steps itself, with zero current
         assert g.spin_until(lambda: ctl.last_index() >= 300 and len(ctl.truth) > 100, 60), \
             g.logs()
+        assert max(t.clutch1_coil_current_a for t in ctl.truth) < 0.01
+        # Discovery can bring the e-stop publisher to the driver seconds late (3 s seen, idle);
+        # until then the driver cannot know of it, and its first measurement may lack the bit.
+        # A command of this process reaches the driver only after the e-stop publisher made
+        # before it has matched, so from the first command on the state counts as asserted.
+        first_answered = ctl.measurements[0].sample_index
+        unflagged = [m.sample_index for m in ctl.measurements
+                     if not m.status & STATUS.STATUS_EMERGENCY_STOP]
+        assert all(k <= first_answered for k in unflagged), \
+            f'samples {unflagged[:5]}.. not flagged\n{g.logs()}'
+    finally:
+        g.close()
+
+
+def test_a_driver_waits_at_start_up_for_a_latched_emergency_stop(ros_env, tmp_path):
+    # The e-stop is latched only after the driver has started, the loop's controller ready:
+    # a driver that measured and commanded at once would drive 1 A until the stop arrived.
+    g = Graph(ros_env, tmp_path)
+    try:
+        g.start('plant', 'plant', params_files=['plant.yaml'], params=PATIENT_PLANT)
+        g.start('driver', 'driver', params_files=['driver.yaml'],
+                params={**PATIENT_DRIVER, 'estop_startup_hold_s': 10.0})
+        ctl = ScriptedController(g, lambda k: (1.0, 0.0))
+        assert g.spin_until(lambda: 'driver ready' in g.logs() and ctl._matched(), 60), \
+            g.logs()
+        g.spin_until(lambda: False, 1.0)
+        assert not ctl.measurements, 'a measurement before the e-stop state was known'
+        estop = g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)
+        estop.publish(Bool(data=True))
+        # the latched sample ends the wait long before the 10 s hold has passed
+        assert g.spin_until(lambda: ctl.last_index() >= 300 and len(ctl.truth) > 100, 8), \
+            g.logs()
         assert all(m.status & STATUS.STATUS_EMERGENCY_STOP for m in ctl.measurements)
         assert max(t.clutch1_coil_current_a for t in ctl.truth) < 0.01
+        assert 'e-stop state known' in g.logs()
+        assert 'no latched emergency_stop within' not in g.logs()
     finally:
         g.close()
 
