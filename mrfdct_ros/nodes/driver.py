@@ -312,6 +312,8 @@ class DriverNode(Node):
 
     def _starting(self) -> bool:
         """True while the start-up wait for the e-stop state lasts (advanced to now)."""
+        if self._started and not self.estop_watch.awaiting:
+            return False  # the 1 kHz path: nothing to advance until a publisher matches
         self._estop_event(self.estop_watch.update(time.monotonic()))
         return self.estop_watch.starting
 
