@@ -408,7 +408,6 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             killed_at = time.monotonic()
             identifier.wait(10)
             g.procs.remove(identifier)
-            last_before_kill = max(k for t, k in seen if t <= killed_at)
             assert not (bag / 'metadata.yaml').exists()
             # the reader salvages the intact chunks by itself, with a warning
             with warnings.catch_warnings(record=True) as caught:
@@ -421,9 +420,14 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             assert 'kept' in result.stdout and (bag / 'metadata.yaml').exists()
             indices = read_series(bag, {'k': '/bench/measurement:sample_index'})['k'][1]
             np.testing.assert_array_equal(indices, salvaged['k'][1])
-            lost = last_before_kill - int(indices[-1])
+            # Lost: the messages this process received before the kill that the bag's tail
+            # lacks, and how long before the kill the first of them came. Counted in messages
+            # and wall time, not sample indices: a realtime plant that stalls (2.3 s once, on a
+            # fresh-clone run) skips the indices it could not publish in time.
+            tail = [t for t, k in seen if k > indices[-1] and t <= killed_at]
+            lost, lost_s = len(tail), killed_at - tail[0] if tail else 0.0
             print(f'[figure] capture SIGKILLed after {run_s:.2f} s: {len(indices)} messages '
-                  f'kept, {lost} samples ({lost / 1000:.3f} s) before the kill lost')
+                  f'kept, {lost} messages (from {lost_s:.3f} s before the kill) lost')
             # every sample from the first one the capture got (its reader matches the
             # driver's writer a moment after start_capture) up to the last flushed one: all
             # that this process received in that range is in the bag (a realtime plant that
@@ -432,6 +436,6 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             received = {k for _, k in seen if indices[0] <= k <= indices[-1]}
             missing = sorted(received - set(indices.astype(int).tolist()))
             assert not missing, missing[:20]
-            assert lost <= 1000, lost                 # at most the last second
+            assert lost_s <= 1.0, (lost, lost_s)       # at most the last second
     finally:
         g.close()
