@@ -155,12 +155,16 @@ def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
     g.node.create_subscription(BenchMeasurement, '/bench/raw_measurement',
                                lambda m: seen.append((time.monotonic(), m)), 100)
     assert g.spin_until(lambda: len(seen) > 10, 60), g.logs()
-    assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 3.0, 30), g.logs()
-    (wall0, first), (wall1, last) = seen[10], seen[-1]
+    assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 4.0, 30), g.logs()
     # Python timers overrun a 1 kHz period (one step per tick ran at ~0.6x); the plant steps
-    # by elapsed time instead. The margin covers delivery lag in this process.
-    assert last.sample_index - first.sample_index == \
-        pytest.approx(1000 * (wall1 - wall0), rel=0.2), g.logs()
+    # by elapsed time instead. Each sample's wall time less its sample time is its delivery
+    # lag plus the clocks' offset; the least of them in the first and in the last second
+    # (the sample that came quickest) must agree. A fresh-clone run's comparison of just
+    # two samples, the first of them delivered late, was off by 23 %.
+    wall = np.array([t for t, _ in seen[10:]])
+    offset = wall - np.array([m.sample_index for _, m in seen[10:]]) * 1e-3
+    early, late = offset[wall < wall[0] + 1.0].min(), offset[wall > wall[-1] - 1.0].min()
+    assert abs(late - early) < 0.3, (early, late, wall[-1] - wall[0], g.logs())
     stamps_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                           for _, m in seen[10:]])
     index = np.array([m.sample_index for _, m in seen[10:]])
