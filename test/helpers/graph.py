@@ -49,6 +49,13 @@ class Graph:
         self.node = rclpy.create_node('test_client', context=self.context)
         self.executor = EventsExecutor(context=self.context)  # as the nodes: keeps up with them
         self.executor.add_node(self.node)
+        # Service calls go through a node and executor of their own: this process's 1 kHz
+        # subscriptions can fall behind on a loaded machine, and a response queued behind
+        # their backlog went unanswered for 30 s (two burners).
+        self.call_node = rclpy.create_node('test_caller', context=self.context)
+        self.call_executor = EventsExecutor(context=self.context)
+        self.call_executor.add_node(self.call_node)
+        self._callers = {}
 
     def start(self, name, executable, **kwargs):
         proc = processes.start(node_command(executable, **kwargs), self.env,
@@ -94,16 +101,34 @@ class Graph:
             self.node.destroy_subscription(sub)
 
     def call(self, client, request, timeout=30.0):
-        """Service call: once the server has matched the client, so that no response is lost."""
+        """Call the service that client names, through this graph's own calling node.
+
+        Once the server has matched the caller (so that no response is lost), and without
+        waiting behind the backlog of this process's subscriptions, which are still served.
+        """
         name = client.srv_name
-        assert self.spin_until(client.service_is_ready, timeout), \
+        caller = self._callers.get(name)
+        if caller is None:
+            caller = self._callers[name] = self.call_node.create_client(client.srv_type, name)
+        assert self._spin_calls_until(caller.service_is_ready, timeout), \
             f'service {name} not available in {timeout} s\n{self.logs()}'
-        assert wait_until_server_matched(self.node, name, self.spin_until, timeout), \
+        assert wait_until_server_matched(self.call_node, name, self._spin_calls_until,
+                                         timeout), \
             f'the server of {name} did not match the client in {timeout} s\n{self.logs()}'
-        future = client.call_async(request)
-        assert self.spin_until(future.done, timeout), \
+        future = caller.call_async(request)
+        assert self._spin_calls_until(future.done, timeout), \
             f'no response from {name} in {timeout} s\n{self.logs()}'
         return future.result()
+
+    def _spin_calls_until(self, predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            if time.monotonic() > deadline:
+                return False
+            # the calls first, then one callback of this process's own (as spin_until)
+            self.call_executor.spin_once(timeout_sec=0.0)
+            self.executor.spin_once(timeout_sec=0.001)
+        return True
 
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
@@ -126,6 +151,9 @@ class Graph:
         self.executor.remove_node(self.node)
         self.node.destroy_node()
         self.executor.shutdown()
+        self.call_executor.remove_node(self.call_node)
+        self.call_node.destroy_node()
+        self.call_executor.shutdown()
         rclpy.try_shutdown(context=self.context)
         codes = processes.stop_all(self.procs)
         self._domain.__exit__(None, None, None)

@@ -226,17 +226,25 @@ def test_emergency_stop_latches_until_reset(graph):
     estop.publish(Bool(data=False))
     g.spin_until(lambda: False, 0.3)
     assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP, 1)
+    received = len(ctl.measurements)
     response = g.call(reset, Trigger.Request())
     assert response.success, response.message
-    mark = ctl.last_index()
+    # The samples measured before the reset may still be on their way to this process (a
+    # backlog of more than 10 was seen): the reset shows as the first unflagged one after it.
+    assert g.spin_until(lambda: any(not m.status & STATUS.STATUS_EMERGENCY_STOP
+                                    for m in ctl.measurements[received:]), 30), g.logs()
+    mark = next(m.sample_index for m in ctl.measurements[received:]
+                if not m.status & STATUS.STATUS_EMERGENCY_STOP)
     assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
-    # The first few may have been in flight before the reset. After them the latch is gone
-    # and the status is OK, except where this process stalled for longer than the driver's
-    # lockstep command timeout (0.25 s): then the driver takes over for a sample or two and
-    # flags the watchdog, as it should (seen once in a full run, as the very last sample).
-    after = [m.status for m in ctl.measurements if m.sample_index > mark + 10]
+    # After it the latch is gone and the status is OK, except where this process stalled for
+    # longer than the driver's lockstep command timeout (0.25 s): then the driver takes over
+    # for a sample or two and flags the watchdog, as it should (seen once in a full run, as
+    # the very last sample).
+    after = [m.status for m in ctl.measurements if m.sample_index >= mark]
     assert len(after) > 250
-    assert not any(status & STATUS.STATUS_EMERGENCY_STOP for status in after)
+    flagged = [(m.sample_index, m.status) for m in ctl.measurements
+               if m.sample_index >= mark and m.status & STATUS.STATUS_EMERGENCY_STOP]
+    assert not flagged, (mark, flagged[:3], len(flagged), g.logs())
     assert sum(status == STATUS.STATUS_OK for status in after) >= 0.95 * len(after), after
     assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
 
