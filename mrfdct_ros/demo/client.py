@@ -7,6 +7,7 @@ the caller.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
@@ -95,6 +96,14 @@ def wait_until_server_matched(node, service_name: str, spin_until, timeout_s: fl
         node.destroy_client(probe)
 
 
+@dataclass
+class _ServiceClient:
+    """A service client, and whether its server is known to have matched it."""
+
+    client: object
+    server_matched: bool = False
+
+
 class BenchClient:
     """Records measurement, torque_reference, gear_state and shift_results; drives the nodes."""
 
@@ -126,8 +135,7 @@ class BenchClient:
                                  self.shift_results.append, 50)
         self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
         self.shift_client = ActionClient(node, Shift, f'{self.ns}/shift')
-        self._clients: dict[str, object] = {}
-        self._matched_services: set[str] = set()  # whose server has matched their client
+        self._clients: dict[str, _ServiceClient] = {}
         self.health = None  # called while spinning; raises DemoError if a node died
 
     # --- recording -----------------------------------------------------------------------
@@ -200,13 +208,13 @@ class BenchClient:
     def call(self, srv_type, name: str, request, timeout_s: float = 30.0):
         """Call service name (relative names are in the bench namespace) and return the reply."""
         name = name if name.startswith('/') else f'{self.ns}/{name}'
-        client = self._clients.get(name)
-        if client is None:
-            client = self._clients[name] = self.node.create_client(srv_type, name)
+        link = self._clients.get(name)
+        if link is None:
+            link = self._clients[name] = _ServiceClient(self.node.create_client(srv_type, name))
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                self.spin_until(client.service_is_ready, min(SERVICE_RETRY_S, timeout_s),
+                self.spin_until(link.client.service_is_ready, min(SERVICE_RETRY_S, timeout_s),
                                 f'service {name}')
                 break
             except DemoError:
@@ -217,17 +225,15 @@ class BenchClient:
             # new endpoints are discovered afresh.
             print(f'service {name} not found for {SERVICE_RETRY_S:.0f} s: asking again '
                   'with a new client', flush=True)
-            self.node.destroy_client(client)
-            client = self._clients[name] = self.node.create_client(srv_type, name)
-            self._matched_services.discard(name)
-        if name not in self._matched_services:
+            self.node.destroy_client(link.client)
+            link = self._clients[name] = _ServiceClient(self.node.create_client(srv_type, name))
+        if not link.server_matched:
             if not wait_until_server_matched(self.node, name, self._spun_until,
                                              max(deadline - time.monotonic(), 1.0)):
                 raise DemoError(f'timed out after {timeout_s:.0f} s waiting for the server of '
                                 f'{name} to match this client')
-            self._matched_services.add(name)
-        return self._future(client.call_async(request), timeout_s, f'service {name}')
-
+            link.server_matched = True
+        return self._future(link.client.call_async(request), timeout_s, f'service {name}')
 
     # --- the nodes' interfaces -----------------------------------------------------------
 

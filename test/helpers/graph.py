@@ -72,12 +72,14 @@ class Graph:
         self.procs.append(proc)
         return proc
 
-    def spin_until(self, predicate, timeout, step=0.01):
+    def spin_until(self, predicate, timeout, step=0.01, spin_once=None):
+        """Spin (this process's executor, or `spin_once`) until predicate() or the timeout."""
+        spin_once = spin_once or (lambda: self.executor.spin_once(timeout_sec=step))
         deadline = time.monotonic() + timeout
         while not predicate():
             if time.monotonic() > deadline:
                 return False
-            self.executor.spin_once(timeout_sec=step)
+            spin_once()
         return True
 
     def wait_until_matched_by(self, topic, msg_type, qos, accept=lambda msg: True,
@@ -121,14 +123,12 @@ class Graph:
         return future.result()
 
     def _spin_calls_until(self, predicate, timeout):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                return False
-            # the calls first, then one callback of this process's own (as spin_until)
-            self.call_executor.spin_once(timeout_sec=0.0)
-            self.executor.spin_once(timeout_sec=0.001)
-        return True
+        return self.spin_until(predicate, timeout, spin_once=self._spin_calls_once)
+
+    def _spin_calls_once(self):
+        # the calls first, then one callback of this process's own (as spin_until)
+        self.call_executor.spin_once(timeout_sec=0.0)
+        self.executor.spin_once(timeout_sec=0.001)
 
     def logs(self):
         return '\n'.join(f'--- {p.log_path.name}\n{processes.log_text(p)}' for p in self.procs)
