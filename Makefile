@@ -88,28 +88,20 @@ ros2-cli: $(STAMPS)/deps-ros
 		bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
-# The two builds and the rest of the Python dependencies run side by side. Then two lanes of
-# pytest sessions side by side, each session with a ROS domain of its own: the multi-process
-# node tests (about one core: 305 CPU-s in 325 s) in one; in the other the tests without a ROS
-# graph (one core, 111 s), then the demo pair (257 s). With the demo pair behind the node tests
-# instead, this lane sat idle for 550 s of a 661 s graph session (fresh-clone run, 0df2a94).
-# --durations names the slow tests.
-NODE_TESTS := test/nodes test/test_interfaces_dds.py
-DEMO_TESTS := test/demo
+# The two builds and the rest of the Python dependencies run side by side. Then two pytest
+# sessions side by side, each with a ROS domain of its own: the tests without a ROS graph
+# (one core) beside the multi-process ones, which left about one of the two cores idle
+# (305 CPU-s in 325 s), the demo pair last, alone. --durations names the slow tests.
+GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
-	$(MAKE) -j2 --output-sync=target test-nodes test-unit-then-demo
+	$(MAKE) -j2 --output-sync=target test-graph test-unit
 
-.PHONY: test-nodes test-unit test-demo test-unit-then-demo
-test-nodes:
-	$(PY) -m pytest --durations=15 $(NODE_TESTS)
+.PHONY: test-graph test-unit
+test-graph:
+	$(PY) -m pytest --durations=15 $(GRAPH_TESTS)
 test-unit:
-	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(NODE_TESTS) $(DEMO_TESTS))
-test-demo:
-	$(PY) -m pytest --durations=5 $(DEMO_TESTS)
-# Both sessions run even when the first fails, so that one run reports every failure.
-test-unit-then-demo:
-	status=0; $(MAKE) test-unit || status=1; $(MAKE) test-demo || status=1; exit $$status
+	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
 # DEMO_ARGS=--realtime for the wall-clock plant.

@@ -394,14 +394,18 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             identifier = g.start(f'identifier{n}', 'dmdc_identifier', namespace=f'/run{n}',
                                  params={'model_directory': tmp_path / 'm'})
             bag = tmp_path / f'capture{n}'
-            readers = g.node.count_subscribers('/bench/measurement')
             reply = g.call(g.node.create_client(StartCapture, f'/run{n}/start_capture'),
                            StartCapture.Request(bag_path=str(bag),
                                                 topics=['/bench/measurement']))
             assert reply.success, reply.message
-            # the capture records from when its reader is matched (discovery takes a moment)
-            assert g.spin_until(lambda n=readers: g.node.count_subscribers(
-                '/bench/measurement') > n, 30), g.logs()
+            # The capture records from when its reader is matched (discovery takes a moment).
+            # Its own reader, not a count of readers: the killed run's reader lingers in
+            # discovery until its lease ends, and a count that it left as the new one came
+            # stayed the same for 30 s (a loaded fresh-clone run).
+            assert g.spin_until(lambda ns=f'/run{n}': any(
+                info.node_namespace == ns and info.node_name == 'dmdc_identifier'
+                for info in g.node.get_subscriptions_info_by_topic('/bench/measurement')),
+                30), g.logs()
             g.spin_until(lambda: False, 0.2)
             g.spin_until(lambda: False, run_s)
             identifier.kill()  # SIGKILL: nothing is closed
