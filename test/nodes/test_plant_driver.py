@@ -183,7 +183,7 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # Stop answering only once the coil really carries the current: in realtime a late
     # start (this process's subscriptions matched before the driver heard its publisher,
     # or a stalled DDS write) once let all of a fixed 300 answers go unheard (coil at 0 A).
-    assert g.spin_until(lambda: ctl.answered >= 300 and ctl.truth and
+    assert until_loaded(g, ctl, lambda: ctl.answered >= 300 and ctl.truth and
                         ctl.truth[-1].clutch1_coil_current_a > 1.3, 60), g.logs()
     ctl.stop_after = ctl.answered  # no more commands from here
     stopped = ctl.last_answered
@@ -206,6 +206,42 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
         assert after[0] >= stopped + 150  # 200 samples, less what was in flight
     assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 10)
     assert 'watchdog' in g.logs()
+
+
+def until_loaded(g, ctl, loaded, timeout, resets=3):
+    """Spin until loaded(); a feedback fault latched on the way is reset (at most `resets`).
+
+    The set-up of a test, not what it checks: a realtime plant stalled for 4 s once (one
+    CPU burner, fresh-clone run), the driver rightly latched 'no plant sample for 1.5 s',
+    and the coil never carried the current the test waited for. The reset is the operator's
+    step; the faults it cleared are printed.
+    """
+    reset = g.node.create_client(Trigger, '/bench/driver/reset')
+    deadline = time.monotonic() + timeout
+    looked = {'at': 0, 'armed': True}  # after a reset: armed by the first unflagged sample
+
+    def faulted():
+        fresh = ctl.measurements[looked['at']:]
+        looked['at'] += len(fresh)
+        for m in fresh:
+            flagged = bool(m.status & STATUS.STATUS_SENSOR_FAULT)
+            if looked['armed'] and flagged:
+                return True
+            looked['armed'] = looked['armed'] or not flagged
+        return False
+
+    while True:
+        if not g.spin_until(lambda: faulted() or loaded(), max(deadline - time.monotonic(), 0)):
+            return False
+        if loaded():
+            return True
+        if resets == 0:
+            return False
+        resets -= 1
+        # samples measured before the reset may still be on their way with the bit
+        looked['armed'] = False
+        response = g.call(reset, Trigger.Request())
+        print(f'[set-up] a fault latched before the test proper, reset: {response.message}')
 
 
 def test_emergency_stop_latches_until_reset(graph):
