@@ -597,8 +597,8 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
 
     g = graph(plant_params={'clock_mode': 'realtime', 'max_catch_up_steps': 100_000})
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
-    assert g.spin_until(lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9, 60), \
-        g.logs()
+    assert until_loaded(g, ctl, lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9,
+                        60), g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
     plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
     # The sample of the kill is found by its stamp (the realtime plant stamps each sample
