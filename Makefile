@@ -21,6 +21,12 @@ export CMAKE_PREFIX_PATH := $(VENV)
 # one job) and with less overhead: the interface build took 34 s instead of 66 s. CMake reads
 # the generator from here, so the ros2 CLI's installer uses it too.
 export CMAKE_GENERATOR := Ninja
+# colcon hands ninja `-j<cores> -l<cores>`; the load limit held the interface build to one step
+# at a time while the dependencies and the ros2 CLI installed beside it (137 s, no two of its
+# 166 steps overlapping in .ninja_log). Any -j in MAKEFLAGS makes colcon pass no job
+# arguments, and ninja then runs its default, cores + 2, whatever the load: a fresh clone's
+# set-up took 196 s instead of 247 s (one run each, 2 cores).
+COLCON_JOBS := env MAKEFLAGS=-j
 
 INTERFACE_SOURCES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv msg_defs/action/*.action) \
 	msg_defs/CMakeLists.txt msg_defs/package.xml
@@ -58,7 +64,7 @@ ROS_LIBS = $(VENV)/lib:$$(ls -d $(VENV)/lib/python3.11/site-packages/ros_*.libs 
 
 $(STAMPS)/interfaces: $(STAMPS)/deps-ros $(INTERFACE_SOURCES)
 	source $(VENV)/bin/activate && LD_LIBRARY_PATH=$(ROS_LIBS) \
-	env -u MAKEFLAGS colcon --log-base $(COLCON_WORK)/log build --merge-install \
+	$(COLCON_JOBS) colcon --log-base $(COLCON_WORK)/log build --merge-install \
 		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
 		--base-paths msg_defs --packages-select mrfdct_interfaces \
 		--cmake-args -DMRFDCT_PRUNE_MISSING_INCLUDE_DIRS=ON -DBUILD_TESTING=OFF
@@ -84,7 +90,7 @@ ROS2_CLI_VENDOR := $(CURDIR)/../shared/vendor/ros2-jazzy-cli
 # Its pip builds fifteen pure-Python packages; without build isolation (the venv has
 # setuptools and wheel) pip does not set up a fresh build environment for each: 18 s, not 54.
 ros2-cli: $(STAMPS)/deps-ros
-	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then env -u MAKEFLAGS PIP_NO_BUILD_ISOLATION=0 \
+	@if [ -f "$(ROS2_CLI_VENDOR)/install.sh" ]; then $(COLCON_JOBS) PIP_NO_BUILD_ISOLATION=0 \
 		bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 

@@ -216,32 +216,45 @@ def until_loaded(g, ctl, loaded, timeout, resets=3):
     and the coil never carried the current the test waited for. The reset is the operator's
     step; the faults it cleared are printed.
     """
-    reset = g.node.create_client(Trigger, '/bench/driver/reset')
+    watch = _FaultWatch(ctl)
+    reset = None
     deadline = time.monotonic() + timeout
-    looked = {'at': 0, 'armed': True}  # after a reset: armed by the first unflagged sample
-
-    def faulted():
-        fresh = ctl.measurements[looked['at']:]
-        looked['at'] += len(fresh)
-        for m in fresh:
-            flagged = bool(m.status & STATUS.STATUS_SENSOR_FAULT)
-            if looked['armed'] and flagged:
-                return True
-            looked['armed'] = looked['armed'] or not flagged
-        return False
-
     while True:
-        if not g.spin_until(lambda: faulted() or loaded(), max(deadline - time.monotonic(), 0)):
+        if not g.spin_until(lambda: watch.faulted() or loaded(),
+                            max(deadline - time.monotonic(), 0)):
             return False
         if loaded():
             return True
         if resets == 0:
             return False
         resets -= 1
-        # samples measured before the reset may still be on their way with the bit
-        looked['armed'] = False
+        watch.disarm()
+        reset = reset or g.node.create_client(Trigger, '/bench/driver/reset')
         response = g.call(reset, Trigger.Request())
         print(f'[set-up] a fault latched before the test proper, reset: {response.message}')
+
+
+class _FaultWatch:
+    """Reads a ScriptedController's new measurements for the sensor/feedback fault bit."""
+
+    def __init__(self, ctl):
+        self.ctl = ctl
+        self.read = 0        # measurements looked at so far
+        self.armed = True    # after a reset: armed again by the first unflagged sample
+
+    def disarm(self):
+        """Samples measured before a reset may still be on their way with the bit."""
+        self.armed = False
+
+    def faulted(self) -> bool:
+        fresh = self.ctl.measurements[self.read:]
+        self.read += len(fresh)
+        for m in fresh:
+            flagged = bool(m.status & STATUS.STATUS_SENSOR_FAULT)
+            if self.armed and flagged:
+                return True
+            self.armed = self.armed or not flagged
+        return False
 
 
 def test_emergency_stop_latches_until_reset(graph):
