@@ -210,6 +210,7 @@ def test_a_stall_of_the_driver_itself_is_not_a_bench_fault(bench_graph):
         command_for(g, pub, 1.0, 0.5)
     finally:
         os.kill(driver.pid, signal.SIGCONT)
+    resumed_at = len(bench.commands)
     command_for(g, pub, 1.0, 0.5)
     assert g.spin_until(lambda: float(diag_values(diagnostics).get('longest_stall_s', 0)) > 0,
                         5), g.logs()
@@ -221,7 +222,16 @@ def test_a_stall_of_the_driver_itself_is_not_a_bench_fault(bench_graph):
     assert values['faults'] == 'none', g.logs()
     assert int(values['stalls']) >= 1 and float(values['longest_stall_s']) >= 0.45
     assert 'driver stalled for' in g.logs()
-    assert bench.commands[-1].clutch1_current_a == pytest.approx(1.0, abs=1e-6)
+    # After the stall the driver relays the 1.0 A again, for at least 0.25 s of its own
+    # datagram stamps (the test commands 0.5 s, and the 0.3 s watchdog holds the last one):
+    # told 0 A instead, it sent 1.0 A for 0.015 s (48 datagrams), the commands queued in the stop.
+    # Not the last datagram: in a fresh-clone run the test process took over 0.3 s to see the
+    # diagnostics after its last command, and the driver's watchdog had rightly ramped the
+    # coil to zero by then.
+    relayed = [c for c in bench.commands[resumed_at:]
+               if c.clutch1_current_a == pytest.approx(1.0, abs=1e-6)]
+    relayed_s = (relayed[-1].stamp_ns - relayed[0].stamp_ns) / 1e9 if relayed else 0.0
+    assert relayed_s >= 0.25, (relayed_s, len(relayed), len(bench.commands) - resumed_at)
 
 
 def test_a_stray_far_ahead_sequence_number_is_resynchronised(bench_graph):
