@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from rosbags.typesys.store import Typestore
 
-__all__ = ['PRIMITIVE_SIZES', 'Layout', 'field_layout', 'header_sample_index', 'message_end',
-           'padding_mask']
+__all__ = ['PRIMITIVE_SIZES', 'Layout', 'after_header', 'field_layout', 'header_sample_index',
+           'message_end', 'padding_mask']
 
 CDR_HEADER_SIZE = 4
 
@@ -149,6 +149,20 @@ def field_layout(raw: bytes, typename: str, typestore: Typestore) -> Layout:
     return Layout(walker.fields, tuple(walker.counts), walker.pos)
 
 
+def after_header(raw: bytes) -> tuple[str, int]:
+    """(struct byte order, offset of the uint64 after a leading std_msgs/Header) of a CDR message.
+
+    From that offset on, a message of fixed-size fields has the same layout whatever the
+    header's frame_id, as the uint64 is 8-aligned: one struct format reads them all.
+    """
+    order = '<' if raw[1] & 1 else '>'   # encapsulation: CDR_LE or CDR_BE
+    # header.stamp (int32, uint32), then frame_id: uint32 length (NUL included), characters
+    length = struct.unpack_from(order + 'I', raw, CDR_HEADER_SIZE + 8)[0]
+    position = CDR_HEADER_SIZE + 12 + length
+    position += -(position - CDR_HEADER_SIZE) % 8   # uint64 alignment, from the body's start
+    return order, position
+
+
 def header_sample_index(raw: bytes) -> int:
     """sample_index of a CDR message whose first fields are std_msgs/Header, uint64 sample_index.
 
@@ -156,9 +170,5 @@ def header_sample_index(raw: bytes) -> int:
     two numbers at computed offsets instead of deserialising, so a 1 kHz capture can filter
     on it cheaply.
     """
-    order = '<' if raw[1] & 1 else '>'   # encapsulation: CDR_LE or CDR_BE
-    # header.stamp (int32, uint32), then frame_id: uint32 length (NUL included), characters
-    length = struct.unpack_from(order + 'I', raw, CDR_HEADER_SIZE + 8)[0]
-    position = CDR_HEADER_SIZE + 12 + length
-    position += -(position - CDR_HEADER_SIZE) % 8   # uint64 alignment, from the body's start
+    order, position = after_header(raw)
     return struct.unpack_from(order + 'Q', raw, position)[0]

@@ -6,6 +6,7 @@ the caller.
 
 from __future__ import annotations
 
+import struct
 import time
 from dataclasses import dataclass
 
@@ -27,19 +28,46 @@ from rclpy.action import ActionClient
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile
 
+from mrfdct_ros.bags.cdr_layout import after_header, header_sample_index
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS
 
 # The recorder keeps every sample: a deep history rides out a moment of lag in this process.
 RECORD_QOS = QoSProfile(history=STREAM_QOS.history, depth=20000,
                         reliability=STREAM_QOS.reliability, durability=STREAM_QOS.durability)
 
-__all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError',
-           'wait_until_server_matched']
+__all__ = ['RECORD_QOS', 'RUN_TAIL_SAMPLES', 'BenchClient', 'DemoError', 'measurement_fields',
+           'reference_fields', 'wait_until_server_matched']
 
 # A run is held this many samples after its last one: the bag and the window end past it.
 RUN_TAIL_SAMPLES = 20
 # a service client not matched after this long is made again (see BenchClient.call)
 SERVICE_RETRY_S = 10.0
+# how often spinning checks that the nodes are alive (a poll of each process)
+HEALTH_PERIOD_S = 0.1
+
+# The three 1 kHz streams are read from their CDR encoding: the fields after the header lie
+# at fixed offsets (cdr_layout.after_header). Building Python messages of them was most of
+# this process's CPU: a quick demo's client took 67 CPU-s so, 52 reading them raw (one run
+# each, idle; the demo's wall time, 250 s, did not change).
+# BenchMeasurement: sample_index, the five readings, status
+_MEASUREMENT = {order: struct.Struct(order + 'Q5dI') for order in '<>'}
+# TorqueReference: sample_index, gear, derivatives_valid, (padding), torque_nm
+_REFERENCE = {order: struct.Struct(order + 'QBB6xd') for order in '<>'}
+
+
+def measurement_fields(raw: bytes) -> tuple[int, float, float, float, int]:
+    """(sample_index, clutch1 A, clutch2 A, torque N*m, status) of an encoded BenchMeasurement."""
+    order, position = after_header(raw)
+    index, clutch1_a, clutch2_a, torque_nm, _, _, status = \
+        _MEASUREMENT[order].unpack_from(raw, position)
+    return index, clutch1_a, clutch2_a, torque_nm, status
+
+
+def reference_fields(raw: bytes) -> tuple[int, float, int]:
+    """(sample_index, torque N*m, gear) of an encoded TorqueReference."""
+    order, position = after_header(raw)
+    index, gear, _, torque_nm = _REFERENCE[order].unpack_from(raw, position)
+    return index, torque_nm, gear
 
 _PARAMETER_TYPES = {bool: ('bool_value', ParameterType.PARAMETER_BOOL),
                     int: ('integer_value', ParameterType.PARAMETER_INTEGER),
@@ -125,12 +153,12 @@ class BenchClient:
         self.held_at: int | None = None
         node = self.node
         node.create_subscription(BenchMeasurement, f'{self.ns}/measurement', self._on_measurement,
-                                 RECORD_QOS)
+                                 RECORD_QOS, raw=True)
         node.create_subscription(TorqueReference, f'{self.ns}/torque_reference',
-                                 self._on_reference, RECORD_QOS)
+                                 self._on_reference, RECORD_QOS, raw=True)
         node.create_subscription(GearState, f'{self.ns}/gear_state', self._on_gear, LATCHED_QOS)
         node.create_subscription(ClutchCurrents, f'{self.ns}/current_command', self._on_command,
-                                 RECORD_QOS)
+                                 RECORD_QOS, raw=True)
         node.create_subscription(ShiftResult, f'{self.ns}/shift_results',
                                  self.shift_results.append, 50)
         self.identify_client = ActionClient(node, Identify, f'{self.ns}/identify')
@@ -140,16 +168,17 @@ class BenchClient:
 
     # --- recording -----------------------------------------------------------------------
 
-    def _on_measurement(self, msg: BenchMeasurement) -> None:
-        self.measurements.setdefault(msg.sample_index, (
-            msg.clutch1_current_a, msg.clutch2_current_a, msg.output_torque_nm, msg.status))
-        self.last_index = max(self.last_index, msg.sample_index)
+    def _on_measurement(self, raw: bytes) -> None:
+        index, *values = measurement_fields(raw)
+        self.measurements.setdefault(index, tuple(values))
+        self.last_index = max(self.last_index, index)
 
-    def _on_command(self, msg: ClutchCurrents) -> None:
-        self.last_command_index = max(self.last_command_index, msg.sample_index)
+    def _on_command(self, raw: bytes) -> None:
+        self.last_command_index = max(self.last_command_index, header_sample_index(raw))
 
-    def _on_reference(self, msg: TorqueReference) -> None:
-        self.references.setdefault(msg.sample_index, (msg.torque_nm, msg.gear))
+    def _on_reference(self, raw: bytes) -> None:
+        index, torque_nm, gear = reference_fields(raw)
+        self.references.setdefault(index, (torque_nm, gear))
 
     def _on_gear(self, msg: GearState) -> None:
         self.gear = msg
@@ -175,10 +204,13 @@ class BenchClient:
     def _spun_until(self, predicate, timeout_s: float) -> bool:
         """Spin until predicate() holds (True) or timeout_s has passed (False)."""
         deadline = time.monotonic() + timeout_s
+        checked = 0.0
         while not predicate():
-            if self.health is not None:
+            now = time.monotonic()
+            if self.health is not None and now - checked >= HEALTH_PERIOD_S:
                 self.health()
-            if time.monotonic() > deadline:
+                checked = now
+            if now > deadline:
                 return False
             self.executor.spin_once(timeout_sec=0.01)
         return True

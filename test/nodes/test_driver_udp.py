@@ -3,6 +3,7 @@
 import socket
 import time
 
+import numpy as np
 import pytest
 from helpers.fake_bench import FakeBench
 from helpers.graph import Graph
@@ -293,11 +294,13 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     bad_before = int(diag_values(diagnostics)['udp_bad'])
     first = len(bench.commands)
     started = time.monotonic()
+    flood_from_ns = time.monotonic_ns()  # the driver stamps its datagrams on this clock
     flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(g.driver_port), str(FLOOD_COUNT),
                               str(FLOOD_RATE)],
                              stdout=subprocess.PIPE, text=True)
     while flood.poll() is None:
         command_for(g, pub, 0.5, 0.05)
+    flood_to_ns = time.monotonic_ns()
     sent, flooded_s = flood.stdout.read().split()
     flood.stdout.close()
     command_for(g, pub, 0.5, 0.3)
@@ -306,7 +309,14 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     read = int(diag_values(diagnostics)['udp_bad']) - bad_before
     elapsed_s = time.monotonic() - started
     stamps = [c.stamp_ns for c in bench.commands[first:]]
-    gap_ms = max(b - a for a, b in zip(stamps, stamps[1:], strict=False)) / 1e6
+    gaps_ms = np.diff(stamps) / 1e6
+    gap_ms = float(gaps_ms.max())
+    # where the longest pauses fell, from the flood's start (it ended at flood_s): one in 13
+    # loaded fresh-clone runs paused 106 ms once, which pure CPU load (four burners) did not
+    # reproduce in 20 runs (8-24 ms)
+    flood_s = (flood_to_ns - flood_from_ns) / 1e9
+    longest = [(round(float(gaps_ms[k]), 1), round((stamps[k] - flood_from_ns) / 1e9, 3))
+               for k in np.argsort(gaps_ms)[-5:][::-1]]
     print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, the driver '
           f'read {read} in {elapsed_s:.2f} s, largest gap between command datagrams '
           f'{gap_ms:.1f} ms (keep-alive: 7.5 ms)')
@@ -320,4 +330,5 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     # The bench controller zeroes its coils after 50 ms without a command: the stream must
     # never pause that long (7.5-10 ms measured, bounded or not, since the commands go out
     # from another thread).
-    assert gap_ms < 50.0
+    assert gap_ms < 50.0, f'longest pauses (ms, s from the flood start): {longest}; flood ' \
+        f'{flood_s:.2f} s; driver diagnostics {diag_values(diagnostics)}'
