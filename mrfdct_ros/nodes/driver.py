@@ -169,6 +169,7 @@ class DriverNode(Node):
         self.calibration = {k: float(values[k]) for k in _CALIBRATION}
         self.counts = {'commands': 0, 'measurements': 0, 'duplicates': 0, 'udp_bad': 0,
                        'foreign_commands': 0, 'command_conflicts': 0, 'held_commands': 0}
+        self._bad_logged_at = -float('inf')  # time.monotonic() of the last bad-datagram line
         self.command_window = int(values['command_index_window'])
         self.latest_measurement_index: int | None = None
         self._last_command = (None, 0.0, 0.0)  # (sample_index, clutch1, clutch2)
@@ -476,7 +477,16 @@ class DriverNode(Node):
 
     def _on_udp_error(self, exc: OSError) -> None:
         self.counts['udp_bad'] += 1
-        self.get_logger().debug(f'udp: {exc}')
+        self._log_bad('udp', exc)
+
+    def _log_bad(self, what: str, exc: Exception) -> None:
+        # At most a line a second: under a flood (16 000 datagrams/s read) a log call per
+        # datagram more than doubled the receive thread's time, and with it its hold on the
+        # interpreter lock that the command path needs.
+        now = time.monotonic()
+        if now - self._bad_logged_at >= 1.0:
+            self._bad_logged_at = now
+            self.get_logger().debug(f"{what}: {exc} ({self.counts['udp_bad']} bad so far)")
 
     def _on_datagram(self, data: bytes) -> None:
         # The receive thread: publish the sample at once, the controller answers it. The
@@ -491,7 +501,7 @@ class DriverNode(Node):
             feedback = proto.decode_feedback(data)
         except proto.ProtocolError as exc:
             self.counts['udp_bad'] += 1
-            self.get_logger().debug(f'dropped datagram: {exc}')
+            self._log_bad('dropped datagram', exc)
             return None
         resyncs = self.feedback_filter.resyncs
         if not self.feedback_filter.accept(feedback.sequence):
