@@ -311,9 +311,10 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     stamps = [c.stamp_ns for c in bench.commands[first:]]
     gaps_ms = np.diff(stamps) / 1e6
     gap_ms = float(gaps_ms.max())
-    # where the longest pauses fell, from the flood's start (it ended at flood_s): 2 of 16
-    # fresh-clone runs on record paused 65 ms (idle) and 106 ms (two burners) once, which CPU
-    # load alone (up to four burners and the unit tests) did not reproduce in 22 runs (8-24 ms)
+    # where the longest pauses fell, from the flood's start (it ended at flood_s): 2 of 15
+    # fresh-clone runs before cf26d5b paused 65 ms (idle) and 106 ms (two burners) once, which
+    # CPU load alone (up to four burners and the unit tests) did not reproduce in 22 runs
+    # (8-24 ms)
     flood_s = (flood_to_ns - flood_from_ns) / 1e9
     longest = [(round(float(gaps_ms[k]), 1), round((stamps[k] - flood_from_ns) / 1e9, 3))
                for k in np.argsort(gaps_ms)[-5:][::-1]]
