@@ -169,8 +169,8 @@ class BenchClient:
     # --- recording -----------------------------------------------------------------------
 
     def _on_measurement(self, raw: bytes) -> None:
-        index, *values = measurement_fields(raw)
-        self.measurements.setdefault(index, tuple(values))
+        index, clutch1_a, clutch2_a, torque_nm, status = measurement_fields(raw)
+        self.measurements.setdefault(index, (clutch1_a, clutch2_a, torque_nm, status))
         self.last_index = max(self.last_index, index)
 
     def _on_command(self, raw: bytes) -> None:
