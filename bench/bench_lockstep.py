@@ -6,7 +6,12 @@ shift scheduler running a long sine scenario and an observer recording /bench/me
 Each step waits for the one before it, so the rate is set by the latency of the chain, and
 the CPU of each node on it, not by the machine's total CPU.
 
-.venv/bin/python bench/bench_lockstep.py [--seconds 10] [--out out/bench/lockstep.json]
+.venv/bin/python bench/bench_lockstep.py [--seconds 10] [--composed] [--idle-readers N]
+    [--out out/bench/lockstep.json]
+
+--idle-readers N adds N processes that only subscribe to /bench/measurement and drop what they
+take, as the demo's disabled controller and idle excitation node do: what a reader off the
+chain costs the chain.
 """
 
 import argparse
@@ -44,11 +49,36 @@ def cpu_split(pid: int) -> tuple[float, float]:
     return cpu_seconds(pid), cpu_seconds(pid, pid)
 
 
-def lockstep_rate(env, work: Path, seconds: float, composed: bool = False) -> dict:
+def idle_reader() -> None:
+    """A process that takes every /bench/measurement and does nothing with it."""
+    import rclpy
+    from mrfdct_interfaces.msg import BenchMeasurement
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from mrfdct_ros.nodes.common import STREAM_QOS
+
+    rclpy.init()
+    node = rclpy.create_node('idle_reader')
+    node.create_subscription(BenchMeasurement, '/bench/measurement', lambda msg: None,
+                             STREAM_QOS)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():  # its spin() busy-waits (mrfdct_ros.nodes.common.run_nodes)
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
+def lockstep_rate(env, work: Path, seconds: float, composed: bool = False,
+                  idle_readers: int = 0) -> dict:
     """Steps/s over `seconds` after a 2 s warm-up, and each node's share of one core.
 
     composed: the four nodes in one process and executor (`composed`), not four processes.
+    idle_readers: this many extra processes taking every measurement (idle_reader()).
     """
+    from helpers import processes
     from helpers.graph import Graph
     from mrfdct_interfaces.msg import BenchMeasurement
 
@@ -73,6 +103,9 @@ def lockstep_rate(env, work: Path, seconds: float, composed: bool = False) -> di
     else:
         for name, (files, params) in nodes.items():
             g.start(name, name, params_files=files, params=params)
+    for k in range(idle_readers):
+        g.procs.append(processes.start([sys.executable, __file__, '--as-idle-reader'], g.env,
+                                       work / f'idle_reader_{k}.log'))
     try:
         if not g.spin_until(lambda: last[0] > 500, 60):
             raise RuntimeError(f'the lockstep loop did not start:\n{g.logs()}')
@@ -99,8 +132,14 @@ def main(argv=None):
     parser.add_argument('--seconds', type=float, default=10.0, help='measured wall time, s')
     parser.add_argument('--composed', action='store_true',
                         help='the four nodes in one process (ros2 run mrfdct_ros composed)')
+    parser.add_argument('--idle-readers', type=int, default=0, metavar='N',
+                        help='add N processes that only take /bench/measurement')
+    parser.add_argument('--as-idle-reader', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'lockstep.json'))
     args = parser.parse_args(argv)
+    if args.as_idle_reader:
+        idle_reader()
+        return
     from helpers.models import inverse_models
 
     work = Path(tempfile.mkdtemp(prefix='bench_lockstep_'))
@@ -108,8 +147,10 @@ def main(argv=None):
     (work / 'scenarios.yaml').write_text(SCENARIOS)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
-    result = lockstep_rate(env, work, args.seconds, args.composed)
-    print(f"lockstep closed loop over DDS{' (composed, one process)' if args.composed else ''}: "
+    result = lockstep_rate(env, work, args.seconds, args.composed, args.idle_readers)
+    readers = f', {args.idle_readers} idle readers' if args.idle_readers else ''
+    print(f"lockstep closed loop over DDS{' (composed, one process)' if args.composed else ''}"
+          f"{readers}: "
           f"{result['steps_per_s']:.0f} steps/s "
           f"({result['realtime_factor']:.2f}x real time at 1 kHz)")
     for name, percent in result['cpu_percent'].items():

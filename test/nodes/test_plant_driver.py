@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
+from scipy.stats import theilslopes
 
 rclpy = pytest.importorskip('rclpy')
 from mrfdct_interfaces.msg import (  # noqa: E402
@@ -158,13 +159,20 @@ def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
     assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 4.0, 30), g.logs()
     # Python timers overrun a 1 kHz period (one step per tick ran at ~0.6x); the plant steps
     # by elapsed time instead. Each sample's wall time less its sample time is its delivery
-    # lag plus the clocks' offset; the least of them in the first and in the last second
-    # (the sample that came quickest) must agree. A fresh-clone run's comparison of just
-    # two samples, the first of them delivered late, was off by 23 %.
+    # lag plus the clocks' offset, so the least of them per half second (the sample that came
+    # quickest) traces the offset; a sample clock off the wall clock makes it drift. A
+    # fresh-clone run's comparison of just two samples, the first of them delivered late, was
+    # off by 23 %; one comparing the first and the last second alone failed when this process
+    # got every sample of one second 0.35 s late (idle). The Theil-Sen slope of the eight
+    # minima holds against two such windows, and a plant 15 % slow still fails it (0.15 s/s).
     wall = np.array([t for t, _ in seen[10:]])
     offset = wall - np.array([m.sample_index for _, m in seen[10:]]) * 1e-3
-    early, late = offset[wall < wall[0] + 1.0].min(), offset[wall > wall[-1] - 1.0].min()
-    assert abs(late - early) < 0.3, (early, late, wall[-1] - wall[0], g.logs())
+    window = np.minimum(((wall - wall[0]) / 0.5).astype(int), 7)
+    starts = [w for w in range(8) if np.any(window == w)]  # none empty unless a stall
+    least = np.array([offset[window == w].min() for w in starts])
+    slope = theilslopes(least, 0.5 * np.array(starts))[0]
+    # the bound of 0.3 s in 4 s that the two-window version had, as a rate
+    assert abs(slope) < 0.075, (slope, least - least[0], wall[-1] - wall[0], g.logs())
     stamps_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
                           for _, m in seen[10:]])
     index = np.array([m.sample_index for _, m in seen[10:]])
