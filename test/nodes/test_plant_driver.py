@@ -1,6 +1,7 @@
 """Plant and driver as separate processes over DDS (localhost), started as `ros2 run` would."""
 
 import math
+import threading
 import time
 
 import numpy as np
@@ -339,21 +340,33 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
         if kv.key == 'shift_active'), 10)
     announcement = GearState(state=GearState.STATE_UPSHIFTING, gear=1, target_gear=2,
                              shift_active=True)
-    gear.publish(announcement)
     # Re-announced as the scheduler does during a shift: one announcement holds for
     # max_shift_announcement_s (2 s) of sample time only, and on a loaded machine the wait
-    # for the diagnostics below plus 300 samples took longer (tie-up latched again).
-    g.node.create_timer(0.1, lambda: gear.publish(announcement))
-    # the driver has the announcement before the reset (a fixed 0.3 s was too short for a
-    # loaded machine: the tie-up latched again before the announcement arrived)
-    assert g.spin_until(lambda: shifting and shifting[-1], 30), g.logs()
-    reset = g.node.create_client(Trigger, '/bench/driver/reset')
-    assert g.call(reset, Trigger.Request()).success
-    mark = ctl.last_index()
-    assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
-    assert not ctl.measurements[-1].status & STATUS.STATUS_TIE_UP
-    assert final_truth(ctl, 'clutch2_coil_current_a') > 0.9
-    assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
+    # for the diagnostics below plus 300 samples took longer (tie-up latched again). From a
+    # thread of its own: a timer of this process's node does not run while it waits for the
+    # reset's answer, and the latched driver answers every step itself, so the plant ran 2 s
+    # of samples ahead during one such wait (a fresh-clone run, idle: tie-up latched again).
+    announcing = threading.Event()
+
+    def announce():
+        while not announcing.wait(0.05):
+            gear.publish(announcement)
+    announcer = threading.Thread(target=announce, daemon=True)
+    announcer.start()
+    try:
+        # the driver has the announcement before the reset (a fixed 0.3 s was too short for
+        # a loaded machine: the tie-up latched again before the announcement arrived)
+        assert g.spin_until(lambda: shifting and shifting[-1], 30), g.logs()
+        reset = g.node.create_client(Trigger, '/bench/driver/reset')
+        assert g.call(reset, Trigger.Request()).success
+        mark = ctl.last_index()
+        assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
+        assert not ctl.measurements[-1].status & STATUS.STATUS_TIE_UP, g.logs()
+        assert final_truth(ctl, 'clutch2_coil_current_a') > 0.9
+        assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
+    finally:
+        announcing.set()
+        announcer.join()
 
 
 @pytest.mark.parametrize(('name', 'value', 'why'), [
