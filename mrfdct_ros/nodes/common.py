@@ -370,3 +370,8 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
+        # The DDS participant has left (with the last node). What remains is the
+        # interpreter's exit, 0.3 s idle here, but once over 4 s under two CPU burners in a
+        # launch test: the stack then showed no Python frame, and code 1 made a clean stop a
+        # death. A stuck exit is left to launch's SIGKILL.
+        faulthandler.cancel_dump_traceback_later()

@@ -38,12 +38,15 @@ NODE_SCRIPT = textwrap.dedent("""
                 time.sleep(120)
             return super().destroy_node()
 
+    if sys.argv[1] == 'slow_exit':  # the interpreter's exit after the teardown, made slow
+        import atexit
+        atexit.register(time.sleep, float(sys.argv[2]))
     run_nodes([Node_])
 """)
 
 
-def _stop_after_start(env, mode):
-    proc = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode], env=env,
+def _stop_after_start(env, mode, *extra):
+    proc = subprocess.Popen([sys.executable, '-c', NODE_SCRIPT, mode, *extra], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stdout.readline().strip() == 'ready', proc.stderr.read()
@@ -64,6 +67,18 @@ def test_a_hung_teardown_prints_the_stacks_and_leaves_before_launch_escalates(ro
     assert TEARDOWN_LIMIT_S - 0.2 <= took < LAUNCH_SIGTERM_AFTER_S, (took, err)
     # the stack of the hang, to read in the launch log
     assert 'Timeout' in err and 'in destroy_node' in err and 'in run_nodes' in err, err
+
+
+def test_a_slow_exit_after_the_teardown_is_a_clean_stop(ros_env):
+    """The limit covers the teardown, not the interpreter's exit after it.
+
+    Once under two CPU burners a launched node's exit took over 4 s after its nodes and
+    rclpy were gone; the dump then showed no Python frame, and code 1 failed a clean stop.
+    """
+    slow_s = TEARDOWN_LIMIT_S + 0.5
+    code, took, err = _stop_after_start(ros_env, 'slow_exit', str(slow_s))
+    assert code == 0 and 'Timeout' not in err, err
+    assert took >= slow_s, (took, err)
 
 
 @pytest.fixture(scope='module')
