@@ -95,27 +95,19 @@ ros2-cli: $(STAMPS)/deps-ros
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
 # The two builds and the rest of the Python dependencies run side by side. Then two pytest
-# sessions side by side, each with a ROS domain of its own: the multi-process tests beside
-# the tests without a ROS graph, and when those end (93 s of the graph tests' 433 s, idle,
-# 2026-12-20), the quick demo pair in a third session on the core they leave. The demo pair
-# had run last in the graph session: 700 s for that session alone. --durations names the
-# slow tests.
-GRAPH_TESTS := test/nodes test/test_interfaces_dds.py
-DEMO_TESTS := test/demo
+# sessions side by side, each with a ROS domain of its own: the tests without a ROS graph
+# (one core) beside the multi-process ones, which left about one of the two cores idle
+# (305 CPU-s in 325 s), the demo pair last, alone. --durations names the slow tests.
+GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
-	$(MAKE) -j2 --output-sync=target test-graph test-unit-then-demo
+	$(MAKE) -j2 --output-sync=target test-graph test-unit
 
-.PHONY: test-graph test-unit test-demo test-unit-then-demo
+.PHONY: test-graph test-unit
 test-graph:
 	$(PY) -m pytest --durations=15 $(GRAPH_TESTS)
 test-unit:
-	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS) $(DEMO_TESTS))
-test-demo:
-	$(PY) -m pytest --durations=5 $(DEMO_TESTS)
-# the demo runs even when a unit test failed; the target fails if either did
-test-unit-then-demo:
-	$(MAKE) test-unit; unit=$$?; $(MAKE) test-demo; demo=$$?; test $$unit = 0 -a $$demo = 0
+	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
 # DEMO_ARGS=--realtime for the wall-clock plant.
