@@ -21,15 +21,9 @@ from mrfdct_interfaces.srv import StartScenario  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from mrfdct_ros.demo.client import RECORD_QOS  # noqa: E402
 from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
-
-# an action client's feedback reader that keeps every message (the default keeps 10)
-FEEDBACK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                          reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
 
 SCENARIOS = """
 sine_reading: raised_cosine
@@ -228,10 +222,11 @@ def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSIN
 def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_path, model_dir):
     g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})
     try:
-        # Every feedback message is checked, so the client keeps them all: with the default
-        # depth of 10, a loaded fresh-clone run (two burners) lost PREPARE, the first of
-        # about 20, while this process was slow to take them.
-        client = ActionClient(g.node, Shift, '/bench/shift', feedback_sub_qos_profile=FEEDBACK_QOS)
+        # Every feedback message is checked, so the client keeps them all (the recorders'
+        # deep history): with the default depth of 10, a loaded fresh-clone run (two
+        # burners) lost PREPARE, the first of about 20, while this process was slow to take
+        # them.
+        client = ActionClient(g.node, Shift, '/bench/shift', feedback_sub_qos_profile=RECORD_QOS)
         # the scheduler's feedback writer matches the client before the goal: PREPARE is
         # published once, at the goal's start
         g.wait_until_matched_by('/bench/gear_state', GearState, LATCHED_QOS)

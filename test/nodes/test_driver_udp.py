@@ -283,36 +283,15 @@ print(sent, time.monotonic() - started)
 """
 
 
-def fifo_permitted():
-    """Whether this machine lets a process give its threads SCHED_FIFO (tried on a thread)."""
-    import os
-    import threading
-
-    permitted = []
-
-    def probe():
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        except OSError:
-            permitted.append(False)
-        else:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            permitted.append(True)
-
-    thread = threading.Thread(target=probe)
-    thread.start()
-    thread.join()
-    return permitted[0]
-
-
 # The bench controller zeroes its coils after 50 ms without a command, a real-time bound: the
-# driver runs as the README's real-time set-up says, with realtime_priority, where the OS
-# permits it. Measured with this test beside bench_lockstep.py --idle-readers 2 (another
-# domain) and two CPU burners: on the normal scheduler the command stream paused more than
-# 50 ms in 6 of 10 runs (up to 652 ms), the receive thread runnable but waiting in the run
-# queue all that time (/proc/thread-self/schedstat); with SCHED_FIFO 10 the longest pause of 5
-# runs was 8.8 ms. The loaded fresh-clone run PL1 paused 60 ms on the normal scheduler.
-FLOOD_PRIORITY = 10 if fifo_permitted() else 0
+# driver runs as the README's real-time set-up says, with realtime_priority (where the OS
+# refuses it, the driver warns and runs on the normal scheduler). Measured with this test
+# beside bench_lockstep.py --idle-readers 2 (another domain) and two CPU burners: on the
+# normal scheduler the command stream paused more than 50 ms in 6 of 10 runs (up to 652 ms),
+# the receive thread runnable but waiting in the run queue all that time
+# (/proc/thread-self/schedstat); with SCHED_FIFO 10 the longest pause of 5 runs was 8.8 ms.
+# The loaded fresh-clone run PL1 paused 60 ms on the normal scheduler.
+FLOOD_PRIORITY = 10
 
 
 @pytest.mark.parametrize('bench_graph', [{'realtime_priority': FLOOD_PRIORITY}], indirect=True)
@@ -351,11 +330,12 @@ def test_a_flood_of_bad_datagrams_does_not_starve_the_commands(bench_graph):
     flood_s = (flood_to_ns - flood_from_ns) / 1e9
     longest = [(round(float(gaps_ms[k]), 1), round((stamps[k] - flood_from_ns) / 1e9, 3))
                for k in np.argsort(gaps_ms)[-5:][::-1]]
+    fifo = 'not permitted' not in g.logs()
     print(f'[figure] udp flood: {sent} bad datagrams in {float(flooded_s):.2f} s, the driver '
           f'read {read} in {elapsed_s:.2f} s, largest gap between command datagrams '
           f'{gap_ms:.1f} ms (keep-alive: 7.5 ms; driver threads '
-          f"{f'SCHED_FIFO {FLOOD_PRIORITY}' if FLOOD_PRIORITY else 'on the normal scheduler'})")
-    if FLOOD_PRIORITY:  # both loop threads: the receive thread and the executor's
+          f"{f'SCHED_FIFO {FLOOD_PRIORITY}' if fifo else 'on the normal scheduler'})")
+    if fifo:  # both loop threads: the receive thread and the executor's
         assert g.logs().count(f'thread: SCHED_FIFO priority {FLOOD_PRIORITY}') == 2, g.logs()
     assert int(sent) == FLOOD_COUNT
     assert read > 1000
