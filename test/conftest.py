@@ -46,12 +46,13 @@ def ros_env():
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Stop the ros2 daemon that this run's `ros2` commands started in its domain."""
+    """Stop a ros2 daemon that `ros2` commands in the session's own domain started.
+
+    Each Graph stops the one of its own domain when it closes.
+    """
+    from helpers.ros2_cli import stop_daemon
+
     try:
-        from ros2cli.node.daemon import shutdown_daemon
-    except ImportError:  # no ros2 CLI: its tests skipped, no daemon was started
-        return
-    try:
-        shutdown_daemon(None, timeout=10.0)
+        stop_daemon(int(os.environ['ROS_DOMAIN_ID']))
     except Exception as exc:  # noqa: BLE001 - cleanup after the run: report, do not fail it
         print(f'\nros2 daemon of domain {os.environ["ROS_DOMAIN_ID"]} not stopped: {exc}')

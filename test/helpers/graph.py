@@ -7,6 +7,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 
 from helpers import processes
+from helpers.ros2_cli import stop_daemon
 from mrfdct_ros.demo.client import wait_until_server_matched
 
 REPO = Path(__file__).resolve().parents[2]
@@ -156,7 +157,12 @@ class Graph:
         self.call_executor.shutdown()
         rclpy.try_shutdown(context=self.context)
         codes = processes.stop_all(self.procs)
-        self._domain.__exit__(None, None, None)
+        # before the domain is released: a daemon left behind would answer the next graph
+        # that takes this domain with the old graph's nodes, and it runs for two hours
+        try:
+            stop_daemon(self.domain_id)
+        finally:
+            self._domain.__exit__(None, None, None)
         return codes
 
 

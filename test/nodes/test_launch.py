@@ -19,7 +19,7 @@ import pytest
 pytest.importorskip('rclpy')
 
 from helpers.graph import REPO, Graph  # noqa: E402
-from helpers.ros2_cli import ros2  # noqa: E402
+from helpers.ros2_cli import daemon_running, ros2  # noqa: E402
 from mrfdct_interfaces.msg import BenchMeasurement, GearState  # noqa: E402
 from rcl_interfaces.srv import GetParameters  # noqa: E402
 
@@ -217,6 +217,8 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         refused = run_ros2(g.env, 'param', 'set', '/bench/driver', 'torque_gain', '0.0')
         assert 'Setting parameter failed: torque_gain: 0.0 is outside' in refused.stderr, \
             refused.stdout + refused.stderr
+        # param set and the echoes started a ros2 daemon in the background; g.close() stops it
+        assert g.spin_until(lambda: daemon_running(g.domain_id), 30)
         silent = {}
         for topic, echo in echoes.items():
             try:
@@ -243,3 +245,5 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         if launch.proc.poll() is None:
             os.killpg(launch.proc.pid, signal.SIGKILL)
         g.close()
+    # a daemon left behind serves this domain's next user stale graph data for two hours
+    assert not daemon_running(g.domain_id)
