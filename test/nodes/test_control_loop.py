@@ -78,6 +78,15 @@ class Recorder:
     def last(self):
         return self.newest
 
+    def gear_step(self):
+        """The step of the newest gear state, or of the newest measurement if that is later.
+
+        The scheduler stamps gear states with the sample clock (1 ms steps here), and this
+        process's measurement stream can trail the other streams by hundreds of samples.
+        """
+        stamp = self.gear[-1].header.stamp
+        return max(self.newest, (stamp.sec * 1_000_000_000 + stamp.nanosec) // 1_000_000)
+
     def truth_after(self, g, index, timeout=30):
         """The newest plant truth once its stream has passed `index`.
 
@@ -252,7 +261,7 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         statuses = [m.status for m in recorder.measurements.values()]
         assert not any(s & BenchMeasurement.STATUS_TIE_UP for s in statuses)
         assert g.spin_until(lambda: recorder.gear and recorder.gear[-1].state == 2, 10)
-        settle = recorder.last()
+        settle = recorder.gear_step()
         assert g.spin_until(lambda: recorder.last() > settle + 300, 60)
         released = recorder.truth_after(g, settle + 300)
         assert released.clutch1_coil_current_a < 0.05   # clutch 1 released
@@ -262,7 +271,7 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         assert result.final_gear == 2 and result.tie_up_violations == 0
         assert g.spin_until(lambda: recorder.gear[-1].state == 2 and
                             not recorder.gear[-1].shift_active, 10)
-        mark = recorder.last()
+        mark = recorder.gear_step()
         assert g.spin_until(lambda: recorder.last() > mark + 400, 60)
         assert recorder.truth_after(g, mark + 400).clutch1_coil_current_a < 0.05
         assert recorder.measurements[recorder.last()].status & ~16 == 0  # no fault bits
@@ -348,10 +357,12 @@ def test_models_are_hot_swapped_or_refused_and_stale_references_command_zero(
         assert g.spin_until(lambda: states[-1].clutch1_command_a == 0.0 and
                             not states[-1].enabled, 30), g.logs()
         # from there the coil decays through the freewheel diode (L/R 30 ms): from the ~1 A
-        # it carried, below 0.01 A in about 70 ms
-        mark = recorder.last()
-        assert g.spin_until(lambda: recorder.last() > mark + 150, 30)
-        assert recorder.truth_after(g, mark + 150).clutch1_coil_current_a < 0.01
+        # it carried, below 0.01 A in about 70 ms. Counted from the controller's own step,
+        # not from this process's newest measurement: that stream can trail the state stream
+        # here (a loaded fresh-clone run had measurements up to 2910 and the coil still at
+        # 0.56 A at 3297, counting from 2910)
+        zeroed_at = states[-1].sample_index
+        assert recorder.truth_after(g, zeroed_at + 150).clutch1_coil_current_a < 0.01
     finally:
         g.close()
 
