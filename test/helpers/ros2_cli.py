@@ -4,6 +4,7 @@ import os
 import shutil
 import sys
 from pathlib import Path
+from unittest import mock
 
 import pytest
 
@@ -22,21 +23,9 @@ def ros2() -> str:
     return found
 
 
-class _InDomain:
+def _in_domain(domain_id):
     """ROS_DOMAIN_ID set for the block: ros2cli finds a domain's daemon from it alone."""
-
-    def __init__(self, domain_id):
-        self.domain_id, self.saved = str(domain_id), None
-
-    def __enter__(self):
-        self.saved = os.environ.get('ROS_DOMAIN_ID')
-        os.environ['ROS_DOMAIN_ID'] = self.domain_id
-
-    def __exit__(self, *exc):
-        if self.saved is None:
-            os.environ.pop('ROS_DOMAIN_ID', None)
-        else:
-            os.environ['ROS_DOMAIN_ID'] = self.saved
+    return mock.patch.dict(os.environ, {'ROS_DOMAIN_ID': str(domain_id)})
 
 
 def daemon_running(domain_id: int) -> bool:
@@ -45,7 +34,7 @@ def daemon_running(domain_id: int) -> bool:
         from ros2cli.node.daemon import is_daemon_running
     except ImportError:
         return False
-    with _InDomain(domain_id):
+    with _in_domain(domain_id):
         return is_daemon_running(None)
 
 
@@ -59,5 +48,5 @@ def stop_daemon(domain_id: int, timeout: float = 10.0) -> bool:
         from ros2cli.node.daemon import shutdown_daemon
     except ImportError:
         return False
-    with _InDomain(domain_id):
+    with _in_domain(domain_id):
         return shutdown_daemon(None, timeout=timeout)
