@@ -1,5 +1,6 @@
 """Run mrfdct_ros nodes as separate processes (as `ros2 run` would) and talk to them."""
 
+import gc
 import time
 from pathlib import Path
 
@@ -35,10 +36,18 @@ class Graph:
     """
 
     count = 0
+    open_graphs = 0
 
     def __init__(self, env, log_dir):
         from domain_coordinator import domain_id
 
+        # No automatic garbage collection in this process while a graph runs: a full one
+        # paused it up to 224 ms in a run of the graph tests (a gc.callbacks probe), near the
+        # udp tests' 0.3 s watchdog, and one such stall ended a test's commanding with the
+        # driver ramping the coil down. Here this process only records and sends samples;
+        # what it leaves is collected once the last graph closes.
+        gc.disable()
+        Graph.open_graphs += 1
         self.log_dir, self.procs = Path(log_dir), []
         start = int(env.get('ROS_DOMAIN_ID', '1'))
         self._domain = domain_id(_Counter(start + 1 + Graph.count))
@@ -163,6 +172,9 @@ class Graph:
             stop_daemon(self.domain_id)
         finally:
             self._domain.__exit__(None, None, None)
+            Graph.open_graphs -= 1
+            if not Graph.open_graphs:
+                gc.enable()
         return codes
 
 

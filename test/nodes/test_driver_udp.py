@@ -79,10 +79,23 @@ def command_for(g, pub, value, seconds, until=None):
         g.spin_until(lambda: False, 0.01)
 
 
+def command_until_applied(g, pub, bench, value, seconds):
+    """command_for seconds, then on until the bench's newest command datagram carries value.
+
+    A stall of this process longer than the driver's 0.3 s watchdog lets the driver ramp
+    the output down meanwhile, as it must (an idle run of the graph tests once ended its
+    0.5 s of commanding with the bench at 0.90 of 1.5 A); the tests check what comes next,
+    not this process's pace. A command that never reaches the bench still fails after 10 s.
+    """
+    command_for(g, pub, value, seconds)
+    command_for(g, pub, value, 10.0, until=lambda: bench.commands and
+                bench.commands[-1].clutch1_current_a == pytest.approx(value, abs=1e-6))
+
+
 def test_normal_exchange(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
     assert g.spin_until(lambda: len(measurements) > 50, 30), g.logs()
-    command_for(g, pub, 1.2, 1.0)
+    command_until_applied(g, pub, bench, 1.2, 1.0)
     assert bench.commands[-1].clutch1_current_a == pytest.approx(1.2, abs=1e-6)
     # not in the safe state (bit 0); bit 1 (`answers` valid) depends on whether the last
     # datagram answered a feedback or was the timer's resend: a loaded run's answered one
@@ -156,13 +169,14 @@ def test_a_command_goes_out_when_it_arrives_not_on_the_tick(bench_graph):
 def test_lost_and_reordered_datagrams(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
     bench.mode = 'lossy_reordered'
-    command_for(g, pub, 0.8, 1.5)
+    command_until_applied(g, pub, bench, 0.8, 1.5)
+    # checked while commanding: the wait for the diagnostics below sends no commands
+    assert bench.commands[-1].clutch1_current_a == pytest.approx(0.8, abs=1e-6)
     indices = [m.sample_index for m in measurements]
     assert indices == sorted(set(indices)), 'old datagrams must be dropped'
     assert g.spin_until(lambda: int(diag_values(diagnostics).get('udp_lost', 0)) > 10
                         and int(diag_values(diagnostics).get('udp_reordered', 0)) > 10, 5)
     assert diag_values(diagnostics)['faults'] == 'none'
-    assert bench.commands[-1].clutch1_current_a == pytest.approx(0.8, abs=1e-6)
 
 
 def test_corrupt_checksums_are_dropped_and_end_in_a_feedback_fault(bench_graph):
@@ -182,7 +196,7 @@ def test_corrupt_checksums_are_dropped_and_end_in_a_feedback_fault(bench_graph):
 
 def test_silent_controller_faults_and_commands_go_to_zero(bench_graph):
     g, bench, measurements, diagnostics, pub = bench_graph
-    command_for(g, pub, 1.5, 0.5)
+    command_until_applied(g, pub, bench, 1.5, 0.5)
     assert bench.commands[-1].clutch1_current_a == pytest.approx(1.5, abs=1e-6)
     bench.mode = 'silent'
     command_for(g, pub, 1.5, 1.0)
