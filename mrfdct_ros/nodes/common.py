@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import faulthandler
+import gc
 import os
 import re
 import signal
@@ -30,7 +31,8 @@ from mrfdct_ros.nodes.entry import STOP
 from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
-           'Range', 'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node',
+           'Range', 'apply_scheduling', 'declare_parameters', 'freeze_start_up_objects',
+           'parameter_values', 'run_node',
            'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
 
 # How long a node may take to leave once asked to stop (it takes about 0.25 s): below the
@@ -306,6 +308,17 @@ def _share_one_cpu_for_teardown() -> None:
         pass
 
 
+def freeze_start_up_objects() -> None:
+    """Leave everything alive after start-up out of later garbage collections.
+
+    The imports and the nodes are about 40 000 objects that live as long as the process; a
+    full collection scanned them all, 20-90 ms measured in the nodes here: tens of missed
+    samples on the 1 kHz path.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def run_node(factory: Callable[[], Node], args=None) -> None:
     """Init, spin until Ctrl-C or shutdown, clean up: the Jazzy main() idiom (one node)."""
     run_nodes([factory], args)
@@ -352,6 +365,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
             executor.add_node(node)
             if node.has_parameter('realtime_priority'):
                 apply_scheduling(node)
+        freeze_start_up_objects()
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -20,7 +20,7 @@ LAUNCH_SIGTERM_AFTER_S = 5.0
 # A node of the real main() idiom whose teardown can be made to hang, as a driver's once did
 # in CI (SIGINT, SIGTERM and then SIGKILL from launch, with nothing printed).
 NODE_SCRIPT = textwrap.dedent("""
-    import os, sys, time
+    import gc, os, sys, time
     from rclpy.node import Node
     from mrfdct_ros.nodes.common import run_nodes
 
@@ -34,6 +34,7 @@ NODE_SCRIPT = textwrap.dedent("""
             # the CPUs each thread may use while the nodes are torn down
             cpus = {frozenset(os.sched_getaffinity(int(t))) for t in os.listdir('/proc/self/task')}
             print('teardown cpus', sorted(sorted(c) for c in cpus), file=sys.stderr, flush=True)
+            print('frozen objects', gc.get_freeze_count(), file=sys.stderr, flush=True)
             if sys.argv[1] == 'hang':
                 time.sleep(120)
             return super().destroy_node()
@@ -103,3 +104,16 @@ def test_the_teardown_runs_on_one_cpu(normal_stop):
     assert code == 0, err
     cpus = ast.literal_eval(err.split('teardown cpus ', 1)[1].splitlines()[0])
     assert len(cpus) == 1 and len(cpus[0]) == 1, err
+
+
+def test_the_objects_alive_after_start_up_are_left_out_of_collections(normal_stop):
+    """gc.freeze() once the nodes are up: a full collection scans only what came later.
+
+    The start-up's objects (rclpy, numpy, the nodes) were 38 000-48 000 in the 1 kHz nodes,
+    and a full collection over them paused a node 20-90 ms (probes of every node process in
+    a run of the graph tests and of bench_lockstep.py).
+    """
+    code, _, err = normal_stop
+    assert code == 0, err
+    frozen = int(err.split('frozen objects ', 1)[1].split()[0])
+    assert frozen > 10_000, err
