@@ -145,11 +145,19 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
                             g.node.count_subscribers('/bench/measurement') >= 2, 30):
             raise RuntimeError(f'the graph did not come up:\n{g.logs()}')
         if capture:
-            started = g.call(g.node.create_client(StartCapture, '/bench/start_capture'),
-                             StartCapture.Request(bag_path=str(run / 'capture'),
-                                                  topics=['/bench/measurement']))
+            client = g.node.create_client(StartCapture, '/bench/start_capture')
+            deadline = time.monotonic() + 30.0
+            while True:
+                # the identifier's own discovery of the driver can trail this process's
+                # (a 60 s run refused its second row so: topics not on the graph yet)
+                started = g.call(client, StartCapture.Request(bag_path=str(run / 'capture'),
+                                                              topics=['/bench/measurement']))
+                if started.success or 'not on the graph yet' not in started.message or \
+                        time.monotonic() > deadline:
+                    break
+                g.spin_until(lambda: False, 0.5)
             if not started.success:
-                raise RuntimeError(started.message)
+                raise RuntimeError(f'the capture did not start: {started.message}')
         standin.stdin.write('go\n')
         standin.stdin.close()
         g.spin_until(lambda: False, WARM_UP_S)  # measured from WARM_UP_S on its clock
