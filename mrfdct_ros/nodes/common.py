@@ -32,8 +32,8 @@ from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
            'Range', 'apply_scheduling', 'declare_parameters', 'freeze_start_up_objects',
-           'parameter_values', 'run_node',
-           'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
+           'parameter_values', 'run_node', 'run_nodes', 'seconds_from_stamp',
+           'stamp_from_seconds', 'use_fastdds_profiles']
 
 # How long a node may take to leave once asked to stop (it takes about 0.25 s): below the
 # 5 s after which ros2 launch escalates from SIGINT to SIGTERM.
