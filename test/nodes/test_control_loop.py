@@ -140,6 +140,11 @@ def run_group(g, recorder):
     start = recorder.last()
     steps = int(round(response.duration_s / 0.001))
     assert g.spin_until(lambda: recorder.last() >= start + steps + 5, 120), g.logs()
+    # the reference stream can trail the measurement stream in this process (a loaded
+    # fresh-clone run had 1325 of the window's 1400 pairs at this point): wait for the window
+    window = range(start + 600, start + steps)
+    g.spin_until(lambda: all(k in recorder.references and k in recorder.measurements
+                             for k in window), 30)
     return recorder.rmse(start + 600, start + steps)  # after the settling hold
 
 
@@ -225,6 +230,11 @@ def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSIN
         handle.cancel_goal_async()
     result = handle.get_result_async()
     assert g.spin_until(result.done, 120), g.logs()
+    if cancel_after_s is None:
+        # the feedback topic can trail the result in this process (a loaded fresh-clone run
+        # had the phases up to HANDOVER only when the result came): wait for DONE
+        g.spin_until(lambda: feedback and
+                     feedback[-1].feedback.phase == Shift.Feedback.PHASE_DONE, 10)
     return result.result().result, feedback
 
 
