@@ -31,9 +31,8 @@ from mrfdct_ros.nodes.entry import STOP
 from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
-           'Range', 'apply_scheduling', 'declare_parameters', 'freeze_start_up_objects',
-           'parameter_values', 'run_node', 'run_nodes', 'seconds_from_stamp',
-           'stamp_from_seconds', 'use_fastdds_profiles']
+           'Range', 'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node',
+           'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
 
 # How long a node may take to leave once asked to stop (it takes about 0.25 s): below the
 # 5 s after which ros2 launch escalates from SIGINT to SIGTERM.
@@ -308,7 +307,7 @@ def _share_one_cpu_for_teardown() -> None:
         pass
 
 
-def freeze_start_up_objects() -> None:
+def _freeze_start_up_objects() -> None:
     """Leave everything alive after start-up out of later garbage collections.
 
     The imports and the nodes are about 40 000 objects that live as long as the process; a
@@ -365,7 +364,7 @@ def run_nodes(factories: list[Callable[[], Node]], args=None) -> None:
             executor.add_node(node)
             if node.has_parameter('realtime_priority'):
                 apply_scheduling(node)
-        freeze_start_up_objects()
+        _freeze_start_up_objects()
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -142,10 +142,10 @@ def run_group(g, recorder):
     assert g.spin_until(lambda: recorder.last() >= start + steps + 5, 120), g.logs()
     # the reference stream can trail the measurement stream in this process (a loaded
     # fresh-clone run had 1325 of the window's 1400 pairs at this point): wait for the window
-    window = range(start + 600, start + steps)
+    window = range(start + 600, start + steps)  # after the settling hold
     g.spin_until(lambda: all(k in recorder.references and k in recorder.measurements
                              for k in window), 30)
-    return recorder.rmse(start + 600, start + steps)  # after the settling hold
+    return recorder.rmse(window.start, window.stop)
 
 
 def test_feedforward_carries_the_load_over_dds(ros_env, tmp_path, model_dir):
