@@ -62,12 +62,15 @@ $(STAMPS)/deps: $(STAMPS)/deps-ros requirements/python.txt
 # need them on LD_LIBRARY_PATH (the Python side finds them by itself on import).
 ROS_LIBS = $(VENV)/lib:$$(ls -d $(VENV)/lib/python3.11/site-packages/ros_*.libs | paste -sd:)
 
+# The nodes are Python: the C and Python interfaces only (MRFDCT_SKIP_CPP_INTERFACES, see
+# msg_defs/CMakeLists.txt). The C++ generators took half of this build: 84 s -> 40 s alone.
 $(STAMPS)/interfaces: $(STAMPS)/deps-ros $(INTERFACE_SOURCES)
 	source $(VENV)/bin/activate && LD_LIBRARY_PATH=$(ROS_LIBS) \
 	$(COLCON_JOBS) colcon --log-base $(COLCON_WORK)/log build --merge-install \
 		--install-base $(VENV) --build-base $(COLCON_WORK)/build \
 		--base-paths msg_defs --packages-select mrfdct_interfaces \
-		--cmake-args -DMRFDCT_PRUNE_MISSING_INCLUDE_DIRS=ON -DBUILD_TESTING=OFF
+		--cmake-args -DMRFDCT_PRUNE_MISSING_INCLUDE_DIRS=ON -DBUILD_TESTING=OFF \
+		-DMRFDCT_SKIP_CPP_INTERFACES=ON
 	touch $@
 
 $(STAMPS)/package: $(STAMPS)/interfaces $(STAMPS)/deps $(PACKAGE_SOURCES)

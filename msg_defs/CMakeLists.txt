@@ -30,6 +30,14 @@ if(MRFDCT_PRUNE_MISSING_INCLUDE_DIRS)
   cmake_language(DEFER CALL mrfdct_prune_missing_include_dirs)
 endif()
 
+# Python nodes use the C type support only; the C++ generators were half of this build
+# (123 of 251 CPU-s in its ninja log). `make setup` turns this on; a stock build, OFF, makes
+# the C++ interfaces too.
+option(MRFDCT_SKIP_CPP_INTERFACES "Generate the C and Python interfaces only" OFF)
+if(MRFDCT_SKIP_CPP_INTERFACES)
+  list(FILTER AMENT_EXTENSIONS_rosidl_generate_idl_interfaces EXCLUDE REGEX "_cpp:")
+endif()
+
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BenchMeasurement.msg"
   "msg/ClutchCurrents.msg"
