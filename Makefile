@@ -97,18 +97,29 @@ ros2-cli: $(STAMPS)/deps-ros
 		bash "$(ROS2_CLI_VENDOR)/install.sh" $(VENV); \
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
-# The two builds and the rest of the Python dependencies run side by side. Then two pytest
-# sessions side by side, each with a ROS domain of its own: the tests without a ROS graph
-# (one core) beside the multi-process ones, which left about one of the two cores idle
-# (305 CPU-s in 325 s), the demo pair last, alone. --durations names the slow tests.
+# The two builds and the rest of the Python dependencies run side by side. Then three pytest
+# sessions side by side, each with ROS domains of its own: the tests without a ROS graph (one
+# core, 100 s) and then the demo pair (1.4 cores, 233 s), beside two halves of the
+# multi-process tests. Those wait on the nodes more than they compute: alone, the 79 of them
+# took 464 s at about half a core. One session after another took 664 s (the demo pair last,
+# alone) beside the unit tests. --durations names the slow tests.
+GRAPH_TESTS_B := test/nodes/test_identifier.py test/nodes/test_launch.py \
+	test/nodes/test_control_loop.py
+GRAPH_TESTS_A := test/nodes test/test_interfaces_dds.py $(addprefix --ignore=,$(GRAPH_TESTS_B))
 GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
-	$(MAKE) -j2 --output-sync=target test-graph test-unit
+	$(MAKE) -j3 --output-sync=target test-unit-then-demo test-graph-a test-graph-b
 
-.PHONY: test-graph test-unit
-test-graph:
-	$(PY) -m pytest --durations=15 $(GRAPH_TESTS)
+.PHONY: test-graph-a test-graph-b test-unit-then-demo test-unit
+test-graph-a:
+	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_A)
+test-graph-b:
+	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_B)
+# both run, so that a unit failure does not hide the demo's result
+test-unit-then-demo:
+	rc=0; $(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS)) || rc=$$?; \
+	$(PY) -m pytest --durations=5 test/demo || rc=$$?; exit $$rc
 test-unit:
 	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
 
