@@ -98,28 +98,29 @@ ros2-cli: $(STAMPS)/deps-ros
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
 # The two builds and the rest of the Python dependencies run side by side. Then three pytest
-# sessions side by side, each with ROS domains of its own: the tests without a ROS graph (one
-# core, 100 s) and then the demo pair (1.4 cores, 233 s), beside two halves of the
-# multi-process tests. Those wait on the nodes more than they compute: alone, the 79 of them
-# took 464 s at about half a core. One session after another took 664 s (the demo pair last,
-# alone) beside the unit tests. --durations names the slow tests.
+# sessions side by side, each with ROS domains of its own: the quick demo pair (1.4 cores,
+# 233 s alone), half of the multi-process tests, and the tests without a ROS graph (one core,
+# 100 s) followed by the other half. The multi-process tests wait on their nodes more than
+# they compute: alone, the 79 of them took 464 s at about half a core. One session after
+# another beside the unit tests took 664 s; the unit tests and then the demo pair beside the
+# two halves, 536 s (fresh clone, idle, 2026-12-21). --durations names the slow tests.
 GRAPH_TESTS_B := test/nodes/test_identifier.py test/nodes/test_launch.py \
 	test/nodes/test_control_loop.py
 GRAPH_TESTS_A := test/nodes test/test_interfaces_dds.py $(addprefix --ignore=,$(GRAPH_TESTS_B))
 GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
-	$(MAKE) -j3 --output-sync=target test-unit-then-demo test-graph-a test-graph-b
+	$(MAKE) -j3 --output-sync=target test-demo test-graph-a test-unit-then-graph-b
 
-.PHONY: test-graph-a test-graph-b test-unit-then-demo test-unit
+.PHONY: test-demo test-graph-a test-unit-then-graph-b test-unit
+test-demo:
+	$(PY) -m pytest --durations=5 test/demo
 test-graph-a:
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_A)
-test-graph-b:
-	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_B)
-# both run, so that a unit failure does not hide the demo's result
-test-unit-then-demo:
+# both run, so that a unit failure does not hide the other half's result
+test-unit-then-graph-b:
 	rc=0; $(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS)) || rc=$$?; \
-	$(PY) -m pytest --durations=5 test/demo || rc=$$?; exit $$rc
+	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_B) || rc=$$?; exit $$rc
 test-unit:
 	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
 

@@ -359,9 +359,25 @@ def test_tie_up_outside_a_shift_faults_and_an_announced_shift_is_allowed(graph):
         assert g.spin_until(lambda: shifting and shifting[-1], 30), g.logs()
         reset = g.node.create_client(Trigger, '/bench/driver/reset')
         assert g.call(reset, Trigger.Request()).success
-        mark = ctl.last_index()
-        assert g.spin_until(lambda: ctl.last_index() >= mark + 300, 60)
-        assert not ctl.measurements[-1].status & STATUS.STATUS_TIE_UP, g.logs()
+        # This process may trail the stream by thousands of samples when the reply comes
+        # (the latched driver answered every step itself, and the plant ran ahead): samples
+        # counted from its newest one were still from before the reset, tie-up bit and all
+        # (a fresh-clone run beside two other test sessions). So count from the first sample
+        # without the bit: the reset's.
+        latched_from = next(i for i, m in enumerate(ctl.measurements)
+                            if m.status & STATUS.STATUS_TIE_UP)
+
+        def first_cleared():
+            return next((m.sample_index for m in ctl.measurements[latched_from:]
+                         if not m.status & STATUS.STATUS_TIE_UP), None)
+        assert g.spin_until(lambda: first_cleared() is not None, 60), g.logs()
+        cleared = first_cleared()
+        assert g.spin_until(lambda: ctl.last_index() >= cleared + 300 and ctl.truth and
+                            ctl.truth[-1].sample_index >= cleared + 300, 60), g.logs()
+        after = [m for m in ctl.measurements if m.sample_index > cleared]
+        assert not [m.sample_index for m in after if m.status & STATUS.STATUS_TIE_UP], \
+            g.logs()
+        # and both clutches carried current meanwhile, well above the tie-up threshold
         assert final_truth(ctl, 'clutch2_coil_current_a') > 0.9
         assert final_truth(ctl, 'clutch1_coil_current_a') > 0.9
     finally:
