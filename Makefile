@@ -99,7 +99,7 @@ ros2-cli: $(STAMPS)/deps-ros
 
 # The two builds and the rest of the Python dependencies run side by side. Then three pytest
 # sessions side by side, each with ROS domains of its own: the quick demo pair (1.4 cores,
-# 233 s alone), half of the multi-process tests, and the tests without a ROS graph (one core,
+# 233 s alone, niced), half of the multi-process tests, and the tests without a ROS graph (one core,
 # 100 s) followed by the other half. The multi-process tests wait on their nodes more than
 # they compute: alone, the 79 of them took 464 s at about half a core. One session after
 # another beside the unit tests took 664 s; the unit tests and then the demo pair beside the
@@ -113,8 +113,11 @@ test:
 	$(MAKE) -j3 --output-sync=target test-demo test-graph-a test-unit-then-graph-b
 
 .PHONY: test-demo test-graph-a test-unit-then-graph-b test-unit
+# The demo pair runs in lockstep, so its figures do not depend on its pace: niced, it takes the
+# CPU the timing-bound tests leave. At the same priority beside them, a fresh-clone run failed
+# two of them (a realtime plant 8 s behind the wall clock; the flood's sender starved).
 test-demo:
-	$(PY) -m pytest --durations=5 test/demo
+	nice -n 5 $(PY) -m pytest --durations=5 test/demo
 test-graph-a:
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_A)
 # both run, so that a unit failure does not hide the other half's result

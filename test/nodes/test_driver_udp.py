@@ -278,13 +278,15 @@ def test_the_bench_status_field_reaches_the_diagnostics(bench_graph):
 # Paced at FLOOD_RATE (3x the driver's read bound of 16 000/s), not as fast as one process can
 # send: flat out, the sender was one more CPU hog, and under two CPU burners the OS then left
 # the driver unscheduled for 75 ms, whatever it did with the datagrams.
+# The flooder stops after 4x its nominal time (8 s): starved beside the other test sessions,
+# one sent 93259 datagrams in the 2x it had before, and the test needs the whole flood.
 FLOOD_COUNT, FLOOD_RATE = 100_000, 50_000
 FLOOD = """
 import socket, sys, time
 target, count, rate = ('127.0.0.1', int(sys.argv[1])), int(sys.argv[2]), float(sys.argv[3])
 sent, started = 0, time.monotonic()
 with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as flood:
-    while sent < count and time.monotonic() - started < 2.0 * count / rate:
+    while sent < count and time.monotonic() - started < 4.0 * count / rate:
         due = min(count, int((time.monotonic() - started) * rate) + 100)
         while sent < due:
             try:
