@@ -114,7 +114,7 @@ test:
 
 .PHONY: test-demo test-graph-a test-unit-then-graph-b test-unit
 # The demo pair runs in lockstep, so its figures do not depend on its pace: niced, it takes the
-# CPU the timing-bound tests leave. At the same priority beside them, a fresh-clone run failed
+# CPU the timing-bound tests leave, as do the unit tests (one busy process, no ROS graph). At the same priority beside them, a fresh-clone run failed
 # two of them (a realtime plant 8 s behind the wall clock; the flood's sender starved).
 test-demo:
 	nice -n 5 $(PY) -m pytest --durations=5 test/demo
@@ -122,7 +122,8 @@ test-graph-a:
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_A)
 # both run, so that a unit failure does not hide the other half's result
 test-unit-then-graph-b:
-	rc=0; $(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS)) || rc=$$?; \
+	rc=0; nice -n 5 $(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS)) \
+		|| rc=$$?; \
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_B) || rc=$$?; exit $$rc
 test-unit:
 	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))

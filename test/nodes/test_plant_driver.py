@@ -152,7 +152,11 @@ def final_truth(ctl, key):
 
 
 def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
-    g = graph(plant_params={'clock_mode': 'realtime', 'publish_truth': False})
+    # As the README's real-time set-up runs a realtime plant: SCHED_FIFO where permitted (else
+    # a warning). On the normal scheduler, beside the other test sessions, the plant got too
+    # little CPU to keep up at all: its sample clock lost 4.2 s in 4.4 s (a fresh-clone run).
+    g = graph(plant_params={'clock_mode': 'realtime', 'publish_truth': False,
+                            'realtime_priority': 10})
     seen = []
     g.node.create_subscription(BenchMeasurement, '/bench/raw_measurement',
                                lambda m: seen.append((time.monotonic(), m)), 100)
@@ -843,8 +847,9 @@ def set_plant_hold(g, index):
 
 def test_a_held_lockstep_plant_waits_at_its_step_and_resumes_where_released(graph):
     """The demo holds the bench between runs so that each starts on a sample index."""
-    # a step timeout shorter than the hold: a hold is never a missed command
-    g = graph(plant_params={'lockstep_hold_at_index': 300, 'lockstep_timeout_s': 0.5})
+    # a step timeout shorter than the holds: a hold is never a missed command. 1.5 s: with
+    # 0.5 s, a stall of this process beside the other test sessions missed step 91.
+    g = graph(plant_params={'lockstep_hold_at_index': 300, 'lockstep_timeout_s': 1.5})
     ctl = ScriptedController(g, lambda k: (0.8, 0.0))
     assert g.spin_until(lambda: ctl.last_index() >= 300, 60), g.logs()
     # longer than the step timeout and than the driver's 1.5 s plant-silence fault
@@ -853,7 +858,7 @@ def test_a_held_lockstep_plant_waits_at_its_step_and_resumes_where_released(grap
     assert len([m for m in ctl.measurements if m.sample_index == 300]) >= 3  # offered again
     set_plant_hold(g, 600)
     assert g.spin_until(lambda: ctl.last_index() >= 600, 60), g.logs()
-    g.spin_until(lambda: False, 0.6)
+    g.spin_until(lambda: False, 1.8)  # past the step timeout
     assert ctl.last_index() == 600
     set_plant_hold(g, -1)
     assert g.spin_until(lambda: ctl.last_index() >= 700, 60), g.logs()
