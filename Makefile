@@ -98,14 +98,15 @@ ros2-cli: $(STAMPS)/deps-ros
 	else echo "no $(ROS2_CLI_VENDOR): the tests that need the ros2 CLI skip"; fi
 
 # The two builds and the rest of the Python dependencies run side by side. Then three pytest
-# sessions side by side, each with ROS domains of its own: the quick demo pair (1.4 cores,
-# 233 s alone, niced), half of the multi-process tests, and the tests without a ROS graph (one core,
-# 100 s) followed by the other half. The multi-process tests wait on their nodes more than
-# they compute: alone, the 79 of them took 464 s at about half a core. One session after
-# another beside the unit tests took 664 s; the unit tests and then the demo pair beside the
-# two halves, 536 s (fresh clone, idle, 2026-12-21). --durations names the slow tests.
-GRAPH_TESTS_B := test/nodes/test_identifier.py test/nodes/test_launch.py \
-	test/nodes/test_control_loop.py
+# sessions side by side, each with ROS domains of its own: the quick demo pair (233 s alone,
+# 1.4 cores), most of the multi-process tests, and the tests without a ROS graph (one core,
+# 100 s alone) followed by the rest of the multi-process ones. Those wait on their nodes more
+# than they compute: alone, the 79 of them took 464 s at about half a core. Fresh clones, idle,
+# 2026-12-21: one session after another beside the unit tests took 799-1085 s; side by side,
+# with test_control_loop.py in the second group, 596 s (the unit tests 207 s niced and then
+# that group 267 s; the first group 324 s, the demo pair 403 s), so it moved to the first.
+# --durations names the slow tests.
+GRAPH_TESTS_B := test/nodes/test_identifier.py test/nodes/test_launch.py
 GRAPH_TESTS_A := test/nodes test/test_interfaces_dds.py $(addprefix --ignore=,$(GRAPH_TESTS_B))
 GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
 test:
@@ -114,8 +115,9 @@ test:
 
 .PHONY: test-demo test-graph-a test-unit-then-graph-b test-unit
 # The demo pair runs in lockstep, so its figures do not depend on its pace: niced, it takes the
-# CPU the timing-bound tests leave, as do the unit tests (one busy process, no ROS graph). At the same priority beside them, a fresh-clone run failed
-# two of them (a realtime plant 8 s behind the wall clock; the flood's sender starved).
+# CPU the timing-bound tests leave, as do the unit tests (one busy process, no ROS graph). At
+# the same priority beside them, a fresh-clone run failed two of them (a realtime plant 8 s
+# behind the wall clock; the flood's sender starved).
 test-demo:
 	nice -n 5 $(PY) -m pytest --durations=5 test/demo
 test-graph-a:
