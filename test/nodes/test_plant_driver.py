@@ -190,8 +190,13 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # it can lag; generous timeouts keep the takeover from starting before the commands stop.
     # The takeover waits 3 s of wall time: a stall of this process before its last answer
     # must not start it early (1 s was seen to be too short with two CPU burners).
-    g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 10.0},
-              driver_params={'lockstep_command_timeout_s': 3.0, 'watchdog_timeout_s': 0.2})
+    # Realtime: plant and driver as the README's real-time set-up runs them, SCHED_FIFO where
+    # permitted. On the normal scheduler beside the other test sessions, the first flagged
+    # sample came 70 samples after this process's last answer (bound 150; a fresh-clone run).
+    realtime = {'realtime_priority': 10} if clock_mode == 'realtime' else {}
+    g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 10.0, **realtime},
+              driver_params={'lockstep_command_timeout_s': 3.0, 'watchdog_timeout_s': 0.2,
+                             **realtime})
     ctl = ScriptedController(g, lambda k: (1.5, 0.0))
     # Stop answering only once the coil really carries the current: in realtime a late
     # start (this process's subscriptions matched before the driver heard its publisher,
