@@ -392,7 +392,14 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
         for n, run_s in enumerate(rng.uniform(1.0, 4.0, size=3)):
             # a namespace of its own: the killed one's services may linger in discovery
             identifier = g.start(f'identifier{n}', 'dmdc_identifier', namespace=f'/run{n}',
-                                 params={'model_directory': tmp_path / 'm'})
+                                 params={'model_directory': tmp_path / 'm',
+                                         'diagnostics_period_s': 0.1})
+            counts = {}  # this identifier's capture counts, from its diagnostics
+            diagnostics = g.node.create_subscription(
+                DiagnosticArray, '/diagnostics', lambda a, ns=f'/run{n}/', c=counts: c.update(
+                    {v.key: int(v.value) for s in a.status
+                     if s.hardware_id.startswith(ns) for v in s.values
+                     if v.key.startswith('messages ')}), 10)
             bag = tmp_path / f'capture{n}'
             reply = g.call(g.node.create_client(StartCapture, f'/run{n}/start_capture'),
                            StartCapture.Request(bag_path=str(bag),
@@ -402,11 +409,13 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
             # Its own reader, not a count of readers: the killed run's reader lingers in
             # discovery until its lease ends, and a count that it left as the new one came
             # stayed the same for 30 s (a loaded fresh-clone run).
-            assert g.spin_until(lambda ns=f'/run{n}': any(
-                info.node_namespace == ns and info.node_name == 'dmdc_identifier'
-                for info in g.node.get_subscriptions_info_by_topic('/bench/measurement')),
-                30), g.logs()
-            g.spin_until(lambda: False, 0.2)
+            # Killed run_s after its first message: the driver matches the capture's reader
+            # some time after the reply. Counted from this process's view of that reader
+            # instead, a capture beside the other test sessions had received nothing when it
+            # was killed 3 s later (the bag: its header only).
+            assert g.spin_until(lambda c=counts: c.get('messages /bench/measurement', 0) > 0,
+                                30), g.logs()
+            g.node.destroy_subscription(diagnostics)
             g.spin_until(lambda: False, run_s)
             identifier.kill()  # SIGKILL: nothing is closed
             killed_at = time.monotonic()
