@@ -106,9 +106,10 @@ ros2-cli: $(STAMPS)/deps-ros
 # with test_control_loop.py in the second group, 596 s (the unit tests 207 s niced and then
 # that group 267 s; the first group 324 s, the demo pair 403 s), so it moved to the first.
 # --durations names the slow tests.
+NODE_TESTS := test/nodes test/test_interfaces_dds.py
 GRAPH_TESTS_B := test/nodes/test_identifier.py test/nodes/test_launch.py
-GRAPH_TESTS_A := test/nodes test/test_interfaces_dds.py $(addprefix --ignore=,$(GRAPH_TESTS_B))
-GRAPH_TESTS := test/nodes test/test_interfaces_dds.py test/demo
+GRAPH_TESTS_A := $(NODE_TESTS) $(addprefix --ignore=,$(GRAPH_TESTS_B))
+UNIT_TESTS := test $(addprefix --ignore=,$(NODE_TESTS) test/demo)
 test:
 	$(MAKE) -j3 --output-sync=target setup ros2-cli
 	$(MAKE) -j3 --output-sync=target test-demo test-graph-a test-unit-then-graph-b
@@ -124,11 +125,10 @@ test-graph-a:
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_A)
 # both run, so that a unit failure does not hide the other half's result
 test-unit-then-graph-b:
-	rc=0; nice -n 5 $(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS)) \
-		|| rc=$$?; \
+	rc=0; nice -n 5 $(PY) -m pytest --durations=10 $(UNIT_TESTS) || rc=$$?; \
 	$(PY) -m pytest --durations=10 $(GRAPH_TESTS_B) || rc=$$?; exit $$rc
 test-unit:
-	$(PY) -m pytest --durations=10 test $(addprefix --ignore=,$(GRAPH_TESTS))
+	$(PY) -m pytest --durations=10 $(UNIT_TESTS)
 
 # The paper's study end to end over DDS; DEMO_ARGS=--quick for the short version,
 # DEMO_ARGS=--realtime for the wall-clock plant.

@@ -20,6 +20,10 @@ REPO = Path(__file__).resolve().parents[2]
 # what they test, start the nodes with these: a stall of the test only pauses the plant.
 PATIENT_PLANT = {'lockstep_timeout_s': 60.0}
 PATIENT_DRIVER = {'lockstep_command_timeout_s': 30.0}
+# The README's real-time set-up for a node on the wall clock: SCHED_FIFO where permitted (the
+# node warns and runs on the normal scheduler where not). Beside the other test sessions, a
+# realtime plant or driver on the normal scheduler got too little CPU to keep to its clock.
+REALTIME_SETUP = {'realtime_priority': 10}
 
 
 def node_command(executable, namespace='/bench', params_files=(), params=None):

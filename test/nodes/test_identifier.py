@@ -405,10 +405,9 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
                            StartCapture.Request(bag_path=str(bag),
                                                 topics=['/bench/measurement']))
             assert reply.success, reply.message
-            # The capture records from when its reader is matched (discovery takes a moment).
-            # Its own reader, not a count of readers: the killed run's reader lingers in
-            # discovery until its lease ends, and a count that it left as the new one came
-            # stayed the same for 30 s (a loaded fresh-clone run).
+            # The capture records from when the driver has matched its reader (discovery takes
+            # a moment). Its own counts, not a count of readers: the killed run's reader
+            # lingers in discovery until its lease ends (30 s once, a loaded fresh-clone run).
             # Killed run_s after its first message: the driver matches the capture's reader
             # some time after the reply. Counted from this process's view of that reader
             # instead, a capture beside the other test sessions had received nothing when it

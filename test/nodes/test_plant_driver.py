@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, Graph
+from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, REALTIME_SETUP, Graph
 from scipy.stats import theilslopes
 
 rclpy = pytest.importorskip('rclpy')
@@ -156,7 +156,7 @@ def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
     # a warning). On the normal scheduler, beside the other test sessions, the plant got too
     # little CPU to keep up at all: its sample clock lost 4.2 s in 4.4 s (a fresh-clone run).
     g = graph(plant_params={'clock_mode': 'realtime', 'publish_truth': False,
-                            'realtime_priority': 10})
+                            **REALTIME_SETUP})
     seen = []
     g.node.create_subscription(BenchMeasurement, '/bench/raw_measurement',
                                lambda m: seen.append((time.monotonic(), m)), 100)
@@ -193,7 +193,7 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # Realtime: plant and driver as the README's real-time set-up runs them, SCHED_FIFO where
     # permitted. On the normal scheduler beside the other test sessions, the first flagged
     # sample came 70 samples after this process's last answer (bound 150; a fresh-clone run).
-    realtime = {'realtime_priority': 10} if clock_mode == 'realtime' else {}
+    realtime = REALTIME_SETUP if clock_mode == 'realtime' else {}
     g = graph(plant_params={'clock_mode': clock_mode, 'lockstep_timeout_s': 10.0, **realtime},
               driver_params={'lockstep_command_timeout_s': 3.0, 'watchdog_timeout_s': 0.2,
                              **realtime})
