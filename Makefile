@@ -49,13 +49,15 @@ $(STAMPS)/venv: requirements/constraints.txt
 # longer and a stalled first capture lost samples).
 # The ROS wheels and build tools come first, as the two CMake builds need them; the rest
 # installs beside the builds (the two package sets are disjoint).
-UV_INSTALL = $(VENV)/bin/uv pip install --quiet --python $(PY) --compile-bytecode -c requirements/constraints.txt
+UV_INSTALL_PLAIN = $(VENV)/bin/uv pip install --quiet --python $(PY) -c requirements/constraints.txt
+UV_INSTALL = $(UV_INSTALL_PLAIN) --compile-bytecode
 $(STAMPS)/deps-ros: $(STAMPS)/venv requirements/ros-jazzy.txt requirements/constraints.txt
 	$(UV_INSTALL) -r requirements/ros-jazzy.txt
 	touch $@
 
-$(STAMPS)/deps: $(STAMPS)/deps-ros requirements/python.txt
+$(STAMPS)/deps: $(STAMPS)/deps-ros requirements/python.txt requirements/reference.txt
 	$(UV_INSTALL) -r requirements/python.txt
+	$(UV_INSTALL_PLAIN) -r requirements/reference.txt
 	touch $@
 
 # The wheels' shared libraries live in site-packages/ros_*.libs; the build's helper programs

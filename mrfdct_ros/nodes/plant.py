@@ -12,7 +12,8 @@ Clock modes:
   sample_index k and advances; if none comes within lockstep_timeout_s (wall time) it
   advances with the coils at zero (the bench controller's rule for stale commands) and counts
   a miss. Until the first command arrives it does not advance (it republishes step 0 every
-  0.1 s), so a run starts the same however long discovery takes.
+  0.1 s), so a run starts the same however long discovery takes. lockstep_max_steps_per_s
+  caps the pace (a step answered early waits), which changes no sample.
 * realtime: no coil_drive command for command_timeout_s (wall) zeroes the coils, as the
   bench controller does (docs/udp_protocol.md). Only the newest command counts (a history of
   one), so commands queued behind a stall cannot keep the coils on after their source died.
@@ -88,6 +89,12 @@ def _parameter_specs(profile: PlantProfile) -> dict[str, tuple]:
                                    'releases it. Whoever sets up an experiment holds the '
                                    'bench meanwhile, so each experiment starts on a sample '
                                    'index, not on the wall clock'),
+        'lockstep_max_steps_per_s': (0.0, 'lockstep: about this many steps per wall-clock '
+                                     'second at most (0: as fast as the loop answers; 1000 at '
+                                     'dt 1 ms is real time), to watch a run at a chosen pace or '
+                                     'to leave the CPU to other work: a step answered early '
+                                     'waits for its turn (the run is the same, only slower)',
+                                     True, Range(0.0, 1e6)),
     }
     for f in fields(PlantParams):
         default = getattr(profile.params, f.name)
@@ -154,6 +161,8 @@ class PlantNode(Node):
         if self.lockstep:
             period = min(max(self.timeout_s / 5.0, 0.001), 0.01)
             self.create_timer(period, self._on_lockstep_timer)
+            if self.step_period_s > 0:
+                self.create_timer(max(self.step_period_s, 0.001), self._on_pace_timer)
             self._publish()
         else:
             self.create_timer(self.plant.params.sample_time_s, self._on_realtime_tick)
@@ -173,6 +182,9 @@ class PlantNode(Node):
     def _build(self, values: dict) -> None:
         self.hold_at = int(values['lockstep_hold_at_index'])
         self.held_answer = None  # the first command for a held step, applied on release
+        rate = float(values['lockstep_max_steps_per_s'])
+        self.step_period_s = 1.0 / rate if rate > 0 else 0.0
+        self.paced_answer = None  # a step's command that came before its pace allowed
         self.plant = BenchPlant(_physics_from(values), seed=int(values['seed']))
         self.timeout_s = float(values['lockstep_timeout_s'])
         self.command_timeout_s = float(values['command_timeout_s'])
@@ -246,8 +258,21 @@ class PlantNode(Node):
             if self.held_answer is None:  # the first answer counts, as without a hold
                 self.held_answer = command
             return
+        if self.step_period_s > 0 and \
+                time.monotonic() < self._step_wall + self.step_period_s:
+            if self.paced_answer is None:  # the first answer counts, as without a pace
+                self.paced_answer = command
+            return
         self.held_command = command
         self._advance(command)
+
+    def _on_pace_timer(self) -> None:
+        # the timer ticks at the pace: a step answered early goes at the next tick (checking
+        # the time here too would skip every other tick, the tick a little early or late)
+        if self.paced_answer is not None:
+            command, self.paced_answer = self.paced_answer, None
+            self.held_command = command
+            self._advance(command)
 
     def _on_lockstep_timer(self) -> None:
         now = time.monotonic()
@@ -257,6 +282,8 @@ class PlantNode(Node):
             if since_publish >= min(self.timeout_s, _OFFER_PERIOD_S):
                 self._publish()
             return
+        if self.paced_answer is not None:
+            return  # answered, waiting for its pace (_on_pace_timer): no miss
         if self.held_answer is not None and not self._held():
             command, self.held_answer = self.held_answer, None  # released
             self.held_command = command

@@ -24,6 +24,10 @@ PATIENT_DRIVER = {'lockstep_command_timeout_s': 30.0}
 # node warns and runs on the normal scheduler where not). Beside the other test sessions, a
 # realtime plant or driver on the normal scheduler got too little CPU to keep to its clock.
 REALTIME_SETUP = {'realtime_priority': 10}
+# For a lockstep loop that only has to keep running while a test waits on something of the
+# wall clock (another process starting, a flood): free running it takes all the CPU it gets,
+# which the other test sessions wait for. The samples are the same, at a fixed pace.
+WAITING_PACE = {'lockstep_max_steps_per_s': 250.0}
 
 
 def node_command(executable, namespace='/bench', params_files=(), params=None):

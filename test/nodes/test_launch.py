@@ -27,6 +27,10 @@ from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 
 # sim.launch.py: plant, driver, shift_scheduler, torque_controller, excitation, identifier
 NODES = 6
+# A params file for the launched plant: these tests need the graph talking, not fast. Free
+# running, the six nodes took 1.3 cores for the whole of the ros2 tools test (123 CPU-s of
+# its 68 s alone), the CPU the CLI start-ups and the other test sessions wait for.
+PACED_PLANT = '/**/plant:\n  ros__parameters:\n    lockstep_max_steps_per_s: 200.0\n'
 
 
 class Launch:
@@ -93,7 +97,8 @@ def test_sim_launch_with_its_arguments_talks_and_stops_cleanly_on_ctrl_c(ros_env
     assert 'diagnostics_period_s: 1.0' in text
     driver_yaml.write_text(text.replace('diagnostics_period_s: 1.0', 'diagnostics_period_s: 0.25'))
     params = tmp_path / 'params.yaml'
-    params.write_text('/**/torque_controller:\n  ros__parameters:\n    mode: pid\n')
+    params.write_text('/**/torque_controller:\n  ros__parameters:\n    mode: pid\n'
+                      + PACED_PLANT)
     g = Graph(ros_env, tmp_path)
     launch = None
     try:
@@ -163,7 +168,9 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
     publishes, interface show of every interface.
     """
     g = Graph(ros_env, tmp_path)
-    launch = Launch(g.env, 'sim.launch.py')
+    paced = tmp_path / 'paced.yaml'
+    paced.write_text(PACED_PLANT)
+    launch = Launch(g.env, 'sim.launch.py', f'params_file:={paced}')
     # the interface tools need no graph: they run while it starts (fourteen CLI start-ups one
     # after another took 14 s)
     cli_env = dict(g.env, AMENT_PREFIX_PATH=sys.prefix)

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, REALTIME_SETUP, Graph
+from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, REALTIME_SETUP, WAITING_PACE, Graph
 from scipy.stats import theilslopes
 
 rclpy = pytest.importorskip('rclpy')
@@ -35,8 +35,15 @@ class ScriptedController:
     keep every sample of a run, however far this process falls behind.
     """
 
-    def __init__(self, graph, command, stop_after=None):
+    def __init__(self, graph, command, stop_after=None, answer_within_s=None):
+        """answer_within_s: answer only measurements stamped within this long of now.
+
+        For a realtime plant, whose stamps are wall time: behind a stall of this process the
+        backlog is read but not answered, as the torque controller acts on the newest
+        measurement only. Answered, it reached the driver seconds late and was refused.
+        """
         self.command, self.stop_after = command, stop_after
+        self.answer_within_ns = None if answer_within_s is None else int(answer_within_s * 1e9)
         self.answered = 0
         self.last_answered = None
         self.measurements, self.truth = [], []
@@ -67,6 +74,10 @@ class ScriptedController:
         k = msg.sample_index
         if msg.status & STATUS.STATUS_WATCHDOG:
             self.newest_watchdog = k
+        if self.answer_within_ns is not None and time.time_ns() - (
+                msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) > \
+                self.answer_within_ns:
+            return
         if self.stop_after is None or self.answered < self.stop_after:
             self.answered += 1
             self.last_answered = k
@@ -489,7 +500,7 @@ def test_ros2_topic_pub_of_the_emergency_stop_stops_the_bench(graph):
 
     command = [ros2(), 'topic', 'pub', '/bench/emergency_stop', 'std_msgs/msg/Bool',
                '{data: true}']
-    g = graph()
+    g = graph(plant_params=WAITING_PACE)  # while the ros2 CLI starts
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
     assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
     pub = subprocess.Popen(command, env=g.env, stdout=subprocess.PIPE,
@@ -654,10 +665,20 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     import os
     import signal
 
-    g = graph(plant_params={'clock_mode': 'realtime', 'max_catch_up_steps': 100_000})
-    ctl = ScriptedController(g, lambda k: (1.0, 0.0))
-    assert until_loaded(g, ctl, lambda: ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9,
-                        60), g.logs()
+    # Beside the other test sessions (load 19) this process answered 2 s late, and later 40 s:
+    # every answer was refused, and the coil never took the current. Answers to samples
+    # older than 0.1 s would be stale at the plant too (its 50 ms rule counts from them).
+    g = graph(plant_params={'clock_mode': 'realtime', 'max_catch_up_steps': 100_000,
+                            **REALTIME_SETUP}, driver_params=REALTIME_SETUP)
+    ctl = ScriptedController(g, lambda k: (1.0, 0.0), answer_within_s=0.1)
+
+    def stamp_ns(t):
+        return t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
+
+    def carrying_now():  # the coil on in a sample due less than 0.1 s ago
+        return ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9 and \
+            time.time_ns() - stamp_ns(ctl.truth[-1]) < 100_000_000
+    assert until_loaded(g, ctl, carrying_now, 60), g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
     plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
     # The sample of the kill is found by its stamp (the realtime plant stamps each sample
@@ -670,15 +691,15 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     g.procs.remove(driver)
     time.sleep(0.5)
     os.kill(plant.pid, signal.SIGCONT)
-
-    def stamp_ns(t):
-        return t.header.stamp.sec * 1_000_000_000 + t.header.stamp.nanosec
     assert g.spin_until(lambda: stamp_ns(ctl.truth[-1]) >= killed_ns + 1_000_000_000, 30), \
         g.logs()
-    killed = next(t.sample_index for t in ctl.truth if stamp_ns(t) >= killed_ns)
+    killed, at_kill = next((t.sample_index, t.clutch1_coil_current_a) for t in ctl.truth
+                           if stamp_ns(t) >= killed_ns)
+    assert at_kill > 0.5, f'the coil carried {at_kill:.3f} A at the kill: nothing tested'
     # 50 ms without a command, then the coils decay through the freewheel diode (L/R 30 ms)
     off = samples_until(ctl, killed, coils_off)
-    print(f'[figure] driver killed (realtime): coils below 0.01 A {off} samples later')
+    print(f'[figure] driver killed (realtime) with {at_kill:.2f} A on coil 1: below 0.01 A '
+          f'{off} samples later')
     assert off is not None and off <= 300, off
     assert 'coils driven to zero' in g.logs()
 
@@ -709,11 +730,12 @@ def test_a_second_command_source_is_refused_and_reported(graph):
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-    g = graph(driver_params={'diagnostics_period_s': 0.2})
+    g = graph(plant_params=WAITING_PACE, driver_params={'diagnostics_period_s': 0.2})
     diagnostics = []
     g.node.create_subscription(DiagnosticArray, '/diagnostics', diagnostics.append, 10)
     ctl = ScriptedController(g, lambda k: (0.5, 0.0))
-    assert g.spin_until(lambda: ctl.last_index() >= 3000, 60), g.logs()
+    # the intruder's samples 0..6 then lie outside the driver's latest 1000
+    assert g.spin_until(lambda: ctl.last_index() >= 1200, 60), g.logs()
     mark = ctl.last_index()
     intruder = subprocess.Popen([sys.executable, '-c', INTRUDER], env=g.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -874,4 +896,28 @@ def test_a_held_lockstep_plant_waits_at_its_step_and_resumes_where_released(grap
     # step 301 was advanced with the answer to 300 (the held step), not with zero coils
     truth = {t.sample_index: t for t in ctl.truth}
     assert truth[302].clutch1_coil_current_a > truth[300].clutch1_coil_current_a * 0.99
+    assert 'no coil_drive command' not in g.logs()
+
+
+def test_a_paced_lockstep_plant_keeps_to_its_pace_and_to_its_samples(graph):
+    """lockstep_max_steps_per_s: an answer that comes early waits; nothing else changes.
+
+    Only a lower bound on the time is checked: a busy machine makes the run slower, never
+    faster. Free running, this loop takes about 2 ms a step here.
+    """
+    g = graph(plant_params={'lockstep_max_steps_per_s': 100.0})
+    ctl = ScriptedController(g, lambda k: (0.8 if k % 40 < 20 else 0.2, 0.0))
+    assert g.spin_until(lambda: ctl.last_index() >= 50, 60), g.logs()
+    start_index, started = ctl.last_index(), time.monotonic()
+    assert g.spin_until(lambda: ctl.last_index() >= start_index + 150, 60), g.logs()
+    took = time.monotonic() - started
+    print(f'[figure] paced at 100 steps/s: 150 steps in {took:.2f} s')
+    assert took >= 150 / 100.0 * 0.9, took
+    indices = sorted({m.sample_index for m in ctl.measurements})
+    assert indices == list(range(len(indices)))  # no step skipped
+    # each step advanced with its own answer: the coil follows the 20-step square wave
+    truth = {t.sample_index: t.clutch1_coil_current_a for t in ctl.truth}
+    k0 = (start_index // 40 + 1) * 40
+    assert truth[k0 + 20] > truth[k0] + 0.1 and truth[k0 + 40] < truth[k0 + 20] - 0.1, \
+        [truth[k] for k in (k0, k0 + 20, k0 + 40)]
     assert 'no coil_drive command' not in g.logs()
