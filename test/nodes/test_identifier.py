@@ -368,6 +368,55 @@ def test_stop_capture_waits_for_a_held_sample_still_on_its_way(ros_env, tmp_path
         g.close()
 
 
+
+def _start_a_recording_capture(g, n, tmp_path, attempts=3):
+    """An identifier of its own and a capture of /bench/measurement that has recorded.
+
+    The set-up of the killed-capture test, not what it checks. Fast DDS 2.14's shared-memory
+    transport (forced by rmw_fastrtps for ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) can leave
+    a process started after a SIGKILL unreachable: its port is the killed one's, which the
+    processes that were up keep writing to (eProsima/Fast-DDS#5053, fix proposed in #4737).
+    Two fresh-clone runs saw the third identifier ready but its service unanswered for 30 s.
+    Then another one is started (the unreachable one stays up, so that the new one gets a port
+    of its own) and the figure is measured on it; each retry is printed.
+    """
+    for attempt in range(attempts):
+        namespace = f'/run{n}' + (f'r{attempt}' if attempt else '')
+        identifier = g.start(f'identifier_{namespace[1:]}', 'dmdc_identifier', namespace=namespace,
+                             params={'model_directory': tmp_path / 'm',
+                                     'diagnostics_period_s': 0.1})
+        counts = {}  # this identifier's capture counts, from its diagnostics
+        diagnostics = g.node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda a, ns=f'{namespace}/', c=counts: c.update(
+                {v.key: int(v.value) for s in a.status
+                 if s.hardware_id.startswith(ns) for v in s.values
+                 if v.key.startswith('messages ')}), 10)
+        bag = tmp_path / f'capture{n}' if not attempt else tmp_path / f'capture{n}r{attempt}'
+        try:
+            reply = g.call(g.node.create_client(StartCapture, f'{namespace}/start_capture'),
+                           StartCapture.Request(bag_path=str(bag),
+                                                topics=['/bench/measurement']), timeout=20.0)
+            assert reply.success, reply.message
+            # The capture records from when the driver has matched its reader (discovery
+            # takes a moment). Its own counts, not a count of readers: the killed run's
+            # reader lingers in discovery until its lease ends (30 s once, a loaded
+            # fresh-clone run). The kill timer starts at its first message: counted from this
+            # process's view of that reader instead, a capture beside the other test sessions
+            # had received nothing when it was killed 3 s later (the bag: its header only).
+            recording = g.spin_until(
+                lambda c=counts: c.get('messages /bench/measurement', 0) > 0, 20)
+        except AssertionError as exc:  # g.call's: unreachable
+            recording, reason = False, str(exc).splitlines()[0]
+        else:
+            reason = 'its capture recorded nothing in 20 s'
+        g.node.destroy_subscription(diagnostics)
+        if recording:
+            return identifier, bag
+        print(f'[set-up] identifier {namespace}: {reason}; starting another')
+    raise AssertionError(f'no identifier of run {n} recorded in {attempts} attempts\n'
+                         f'{g.logs()}')
+
+
 def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
     """SIGKILL of the identifier at random moments of a live capture, then the repair."""
     import subprocess
@@ -390,31 +439,7 @@ def test_a_killed_capture_loses_at_most_the_last_second(ros_env, tmp_path):
         assert g.spin_until(lambda: len(seen) > 100, 30), g.logs()
         rng = np.random.default_rng(7)
         for n, run_s in enumerate(rng.uniform(1.0, 4.0, size=3)):
-            # a namespace of its own: the killed one's services may linger in discovery
-            identifier = g.start(f'identifier{n}', 'dmdc_identifier', namespace=f'/run{n}',
-                                 params={'model_directory': tmp_path / 'm',
-                                         'diagnostics_period_s': 0.1})
-            counts = {}  # this identifier's capture counts, from its diagnostics
-            diagnostics = g.node.create_subscription(
-                DiagnosticArray, '/diagnostics', lambda a, ns=f'/run{n}/', c=counts: c.update(
-                    {v.key: int(v.value) for s in a.status
-                     if s.hardware_id.startswith(ns) for v in s.values
-                     if v.key.startswith('messages ')}), 10)
-            bag = tmp_path / f'capture{n}'
-            reply = g.call(g.node.create_client(StartCapture, f'/run{n}/start_capture'),
-                           StartCapture.Request(bag_path=str(bag),
-                                                topics=['/bench/measurement']))
-            assert reply.success, reply.message
-            # The capture records from when the driver has matched its reader (discovery takes
-            # a moment). Its own counts, not a count of readers: the killed run's reader
-            # lingers in discovery until its lease ends (30 s once, a loaded fresh-clone run).
-            # Killed run_s after its first message: the driver matches the capture's reader
-            # some time after the reply. Counted from this process's view of that reader
-            # instead, a capture beside the other test sessions had received nothing when it
-            # was killed 3 s later (the bag: its header only).
-            assert g.spin_until(lambda c=counts: c.get('messages /bench/measurement', 0) > 0,
-                                30), g.logs()
-            g.node.destroy_subscription(diagnostics)
+            identifier, bag = _start_a_recording_capture(g, n, tmp_path)
             g.spin_until(lambda: False, run_s)
             identifier.kill()  # SIGKILL: nothing is closed
             killed_at = time.monotonic()
