@@ -1,6 +1,8 @@
 """Run mrfdct_ros nodes as separate processes (as `ros2 run` would) and talk to them."""
 
+import contextlib
 import gc
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +30,25 @@ REALTIME_SETUP = {'realtime_priority': 10}
 # wall clock (another process starting, a flood): free running it takes all the CPU it gets,
 # which the other test sessions wait for. The samples are the same, at a fixed pace.
 WAITING_PACE = {'lockstep_max_steps_per_s': 250.0}
+
+
+@contextlib.contextmanager
+def realtime_test_thread(priority=REALTIME_SETUP['realtime_priority']):
+    """This thread on SCHED_FIFO meanwhile, as REALTIME_SETUP puts a node's executor thread.
+
+    For a test whose own thread answers a realtime plant's samples. Where not permitted it
+    runs on the normal scheduler. Back on it before the graph closes: a FIFO thread that
+    deletes a DDS participant can spin forever (mrfdct_ros.nodes.common, the teardown).
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        print(f'[set-up] SCHED_FIFO for the test thread: not permitted ({exc.strerror})')
+    try:
+        yield
+    finally:
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 def node_command(executable, namespace='/bench', params_files=(), params=None):

@@ -6,7 +6,14 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import PATIENT_DRIVER, PATIENT_PLANT, REALTIME_SETUP, WAITING_PACE, Graph
+from helpers.graph import (
+    PATIENT_DRIVER,
+    PATIENT_PLANT,
+    REALTIME_SETUP,
+    WAITING_PACE,
+    Graph,
+    realtime_test_thread,
+)
 from scipy.stats import theilslopes
 
 rclpy = pytest.importorskip('rclpy')
@@ -678,7 +685,10 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     def carrying_now():  # the coil on in a sample due less than 0.1 s ago
         return ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9 and \
             time.time_ns() - stamp_ns(ctl.truth[-1]) < 100_000_000
-    assert until_loaded(g, ctl, carrying_now, 60), g.logs()
+    # this thread answers the plant's samples: beside three CPU burners, on the normal
+    # scheduler, it once had no fresh sample with the coil on for the 60 s (1 run in 9)
+    with realtime_test_thread():
+        assert until_loaded(g, ctl, carrying_now, 60), g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
     plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
     # The sample of the kill is found by its stamp (the realtime plant stamps each sample
