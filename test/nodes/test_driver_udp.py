@@ -68,15 +68,22 @@ def diag_values(diagnostics):
 
 
 def command_for(g, pub, value, seconds, until=None):
-    """Command value for seconds of wall time, or (until given) until until() holds."""
+    """Command value for seconds of wall time, or (until given) until until() holds.
+
+    Returns how many commands it published (about 100 a second, fewer when this process
+    is starved).
+    """
     assert g.spin_until(lambda: pub.get_subscription_count() > 0, 30), 'driver not matched'
     deadline = time.monotonic() + seconds
+    published = 0
     while time.monotonic() < deadline and not (until is not None and until()):
         # a command answers the latest measurement (the driver refuses any other)
         index = g.measurements[-1].sample_index if g.measurements else 0
         pub.publish(ClutchCurrents(sample_index=index, clutch1_current_a=value,
                                    clutch2_current_a=0.0))
+        published += 1
         g.spin_until(lambda: False, 0.01)
+    return published
 
 
 def command_until_applied(g, pub, bench, value, seconds):
@@ -150,16 +157,27 @@ def test_a_command_goes_out_when_it_arrives_not_on_the_tick(bench_graph):
     assert g.spin_until(lambda: len(measurements) > 5, 30), g.logs()
     first = len(bench.commands)
     started = time.monotonic()
-    command_for(g, pub, 0.7, 1.0)  # 100 commands/s, each answering the latest measurement
+    # about 100 commands/s, each answering the latest measurement
+    published = command_for(g, pub, 0.7, 1.0)
     elapsed = time.monotonic() - started
+
+    def answering():
+        return [c for c in bench.commands[first:] if c.flags & 2]
+    # Each command goes out as it arrives; the keep-alive alone would send at most 20 per
+    # second, and none that answer. Counted against what this process published: starved
+    # beside the other test sessions it published 44 in its second (C1I3), and the bound of
+    # 50 per second of wall time failed although every command went out.
+    g.spin_until(lambda: len(answering()) >= published, 2.0)  # the last ones in flight
     received = bench.commands[first:]
-    answering = [c for c in received if c.flags & 2]
-    # the keep-alive alone would send at most 20 per second, and none that answer
-    assert len(answering) > 50 * elapsed, (len(answering), len(received), elapsed)
-    assert len(received) - len(answering) < 25 * elapsed
+    print(f'[figure] {published} commands published in {elapsed:.2f} s: '
+          f'{len(answering())} sent as they arrived, {len(received) - len(answering())} '
+          'keep-alive resends')
+    assert len(answering()) >= 0.9 * published and published >= 20, \
+        (len(answering()), published, len(received), elapsed)
+    assert len(received) - len(answering()) < 25 * elapsed
     indices = {m.sample_index & 0xFFFF for m in measurements}
-    assert {c.answers for c in answering} <= indices
-    assert answering[-1].clutch1_current_a == pytest.approx(0.7, abs=1e-6)
+    assert {c.answers for c in answering()} <= indices
+    assert answering()[-1].clutch1_current_a == pytest.approx(0.7, abs=1e-6)
 
 
 # This test is about a lossy link, not silence: it asserts that no fault latches, so a 0.3 s

@@ -178,8 +178,11 @@ def test_realtime_sample_clock_keeps_to_the_wall_clock(graph):
     seen = []
     g.node.create_subscription(BenchMeasurement, '/bench/raw_measurement',
                                lambda m: seen.append((time.monotonic(), m)), 100)
-    assert g.spin_until(lambda: len(seen) > 10, 60), g.logs()
-    assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 4.0, 30), g.logs()
+    # The wall time of a sample is taken in this thread: on the normal scheduler beside the
+    # other test sessions it received late enough to trace a slope of 0.133 s/s (C1I3).
+    with realtime_test_thread():
+        assert g.spin_until(lambda: len(seen) > 10, 60), g.logs()
+        assert g.spin_until(lambda: seen[-1][0] - seen[10][0] > 4.0, 30), g.logs()
     # Python timers overrun a 1 kHz period (one step per tick ran at ~0.6x); the plant steps
     # by elapsed time instead. Each sample's wall time less its sample time is its delivery
     # lag plus the clocks' offset, so the least of them per half second (the sample that came
@@ -219,10 +222,14 @@ def test_watchdog_ramps_the_currents_to_zero(graph, clock_mode):
     # Stop answering only once the coil really carries the current: in realtime a late
     # start (this process's subscriptions matched before the driver heard its publisher,
     # or a stalled DDS write) once let all of a fixed 300 answers go unheard (coil at 0 A).
-    assert until_loaded(g, ctl, lambda: ctl.answered >= 300 and ctl.truth and
-                        ctl.truth[-1].clutch1_coil_current_a > 1.3, 60), g.logs()
-    ctl.stop_after = ctl.answered  # no more commands from here
-    stopped = ctl.last_answered
+    # This thread answers the steps: on the normal scheduler beside the other test sessions
+    # its answer to the last lockstep step once came after the driver's 3 s takeover (the
+    # first flagged sample was stopped + 1; a fresh-clone run, C1I3).
+    with realtime_test_thread():
+        assert until_loaded(g, ctl, lambda: ctl.answered >= 300 and ctl.truth and
+                            ctl.truth[-1].clutch1_coil_current_a > 1.3, 60), g.logs()
+        ctl.stop_after = ctl.answered  # no more commands from here
+        stopped = ctl.last_answered
     # No more commands. Lockstep: the sample clock stops, so after lockstep_command_timeout_s
     # of wall time the driver answers the waiting step itself; realtime: after
     # watchdog_timeout_s (here 200 ms) of samples.
