@@ -138,15 +138,23 @@ class Study:
 
     def node_setup(self) -> list[NodeLaunch]:
         """sim_setup() with the demo's files and the demo's start state."""
+        # Lockstep: the wall-clock fallbacks (the controller going on without its reference,
+        # the driver answering a step itself, the plant advancing with zero coils) change a
+        # figure when they fire, and with the config files' 1 s, 2 s and 5 s a loaded machine's
+        # stall fired one (two quick demos beside the other test sessions differed in one
+        # RMSE, 1.3614 against 1.3639). Here they wait 10-20 s: a node that dies is seen by the
+        # demo's own health check (every 0.1 s), not by them.
+        patient = self.plan.clock_mode == 'lockstep'
         overrides = {
-            # config/plant.yaml and driver.yaml wait long enough in lockstep that a loaded
-            # machine's stalls do not change the figures
             'plant': {'clock_mode': self.plan.clock_mode, 'publish_truth': False,
                       'profile': self.plan.plant_profile,
-                      'lockstep_hold_at_index': self.start_hold_index},
+                      'lockstep_hold_at_index': self.start_hold_index,
+                      **({'lockstep_timeout_s': 20.0} if patient else {})},
+            'driver': {'lockstep_command_timeout_s': 10.0} if patient else {},
             'shift_scheduler': {'scenario_file': str(self.config / 'scenarios.yaml')},
             # the excitation node has the currents first; the controller is enabled later
-            'torque_controller': {'enabled': False, 'state_every_n': 50},
+            'torque_controller': {'enabled': False, 'state_every_n': 50,
+                                  **({'reference_wait_s': 10.0} if patient else {})},
             'excitation': {'enabled': True,
                            'program_file': str(self.config / 'excitation.yaml')},
             # every stable model is kept so that each structure's fit can be reported

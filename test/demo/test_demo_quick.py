@@ -44,6 +44,13 @@ def demo_pair(ros_env, tmp_path_factory):
     return runs
 
 
+def _warnings(demo_pair):
+    """The nodes' warnings and errors of each run: what made a figure differ, if anything."""
+    return [[f'{log.name}: {line}' for log in sorted((out / 'logs').glob('*.log'))
+             for line in log.read_text(errors='replace').splitlines()
+             if '[WARN]' in line or '[ERROR]' in line][:40] for out, _, _ in demo_pair]
+
+
 @pytest.fixture(scope='module')
 def demo(demo_pair):
     return demo_pair[0]
@@ -65,7 +72,7 @@ def test_two_quick_runs_repeat_every_figure_to_the_bit(demo_pair):
     assert len(first) > 250  # fits, model digests, every RMSE, every shift figure
     assert sum(k.endswith('coefficients_sha256') for k in first) == 10
     differing = {k: (first[k], second.get(k)) for k in first if first[k] != second.get(k)}
-    assert not differing, differing
+    assert not differing, (differing, _warnings(demo_pair))
     assert first.keys() == second.keys()
 
 
