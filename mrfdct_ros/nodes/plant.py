@@ -271,6 +271,9 @@ class PlantNode(Node):
         # the time here too would skip every other tick, the tick a little early or late)
         if self.paced_answer is not None:
             command, self.paced_answer = self.paced_answer, None
+            if self._held():  # a hold set meanwhile: it keeps the answer, as without a pace
+                self.held_answer = command if self.held_answer is None else self.held_answer
+                return
             self.held_command = command
             self._advance(command)
 
