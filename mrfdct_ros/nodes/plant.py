@@ -272,7 +272,8 @@ class PlantNode(Node):
         if self.paced_answer is not None:
             command, self.paced_answer = self.paced_answer, None
             if self._held():  # a hold set meanwhile: it keeps the answer, as without a pace
-                self.held_answer = command if self.held_answer is None else self.held_answer
+                if self.held_answer is None:
+                    self.held_answer = command
                 return
             self.held_command = command
             self._advance(command)

@@ -168,16 +168,15 @@ def test_a_command_goes_out_when_it_arrives_not_on_the_tick(bench_graph):
     # beside the other test sessions it published 44 in its second (C1I3), and the bound of
     # 50 per second of wall time failed although every command went out.
     g.spin_until(lambda: len(answering()) >= published, 2.0)  # the last ones in flight
-    received = bench.commands[first:]
-    print(f'[figure] {published} commands published in {elapsed:.2f} s: '
-          f'{len(answering())} sent as they arrived, {len(received) - len(answering())} '
-          'keep-alive resends')
-    assert len(answering()) >= 0.9 * published and published >= 20, \
-        (len(answering()), published, len(received), elapsed)
-    assert len(received) - len(answering()) < 25 * elapsed
+    received, sent = bench.commands[first:], answering()
+    print(f'[figure] {published} commands published in {elapsed:.2f} s: {len(sent)} sent as '
+          f'they arrived, {len(received) - len(sent)} keep-alive resends')
+    assert len(sent) >= 0.9 * published and published >= 20, \
+        (len(sent), published, len(received), elapsed)
+    assert len(received) - len(sent) < 25 * elapsed
     indices = {m.sample_index & 0xFFFF for m in measurements}
-    assert {c.answers for c in answering()} <= indices
-    assert answering()[-1].clutch1_current_a == pytest.approx(0.7, abs=1e-6)
+    assert {c.answers for c in sent} <= indices
+    assert sent[-1].clutch1_current_a == pytest.approx(0.7, abs=1e-6)
 
 
 # This test is about a lossy link, not silence: it asserts that no fault latches, so a 0.3 s

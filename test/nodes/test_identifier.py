@@ -368,7 +368,6 @@ def test_stop_capture_waits_for_a_held_sample_still_on_its_way(ros_env, tmp_path
         g.close()
 
 
-
 def _start_a_recording_capture(g, n, tmp_path, attempts=3):
     """An identifier of its own and a capture of /bench/measurement that has recorded.
 
@@ -381,7 +380,8 @@ def _start_a_recording_capture(g, n, tmp_path, attempts=3):
     of its own) and the figure is measured on it; each retry is printed.
     """
     for attempt in range(attempts):
-        namespace = f'/run{n}' + (f'r{attempt}' if attempt else '')
+        suffix = f'r{attempt}' if attempt else ''
+        namespace = f'/run{n}{suffix}'
         identifier = g.start(f'identifier_{namespace[1:]}', 'dmdc_identifier', namespace=namespace,
                              params={'model_directory': tmp_path / 'm',
                                      'diagnostics_period_s': 0.1})
@@ -391,7 +391,7 @@ def _start_a_recording_capture(g, n, tmp_path, attempts=3):
                 {v.key: int(v.value) for s in a.status
                  if s.hardware_id.startswith(ns) for v in s.values
                  if v.key.startswith('messages ')}), 10)
-        bag = tmp_path / f'capture{n}' if not attempt else tmp_path / f'capture{n}r{attempt}'
+        bag = tmp_path / f'capture{n}{suffix}'
         try:
             reply = g.call(g.node.create_client(StartCapture, f'{namespace}/start_capture'),
                            StartCapture.Request(bag_path=str(bag),
