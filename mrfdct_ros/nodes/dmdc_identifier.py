@@ -54,8 +54,11 @@ __all__ = ['DmdcIdentifierNode', 'main']
 
 # Longest wait in start_capture for the topics' publishers to match the new subscriptions, s
 _CAPTURE_MATCH_WAIT_S = 10.0
-# stop_capture's wait for its until_sample_index (a held bench's last messages are in flight)
-_CAPTURE_STOP_WAIT_S = 2.0
+# stop_capture's wait for its until_sample_index (a held bench's last messages are in flight).
+# Longer than two of Fast DDS's periodic heartbeats (3 s): a held bench sends nothing more, so
+# a lost last message is resent only after the writer's next heartbeat (a CI run's bag ended
+# a few samples short after a 2 s wait).
+_CAPTURE_STOP_WAIT_S = 8.0
 # Seconds of a 1 kHz bench while the node is busy (a capture must not drop); Fast DDS caps
 # a reader's history at 5000 samples by default (max_samples), so deeper would not hold more.
 CAPTURE_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)

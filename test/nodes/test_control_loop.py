@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers.graph import Graph
+from helpers.graph import WAITING_PACE, Graph
 from helpers.models import inverse_models
 
 rclpy = pytest.importorskip('rclpy')
@@ -217,7 +217,13 @@ def test_closed_loop_runs_with_the_same_seed_are_identical_in_processes_or_compo
 
 
 def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSINE,
-               cancel_after_s=None):
+               cancel_at_progress=None):
+    """Send a Shift goal; (result, feedback).
+
+    cancel_at_progress: cancel it once a HANDOVER feedback reports that progress (a point
+    of the shift, not a wall-clock delay: under load a 0.6 s shift finished before a cancel
+    sent 0.15 s after the goal).
+    """
     assert client.wait_for_server(timeout_sec=30), g.logs()
     goal = Shift.Goal(target_gear=target, handover_time_s=handover, profile=profile)
     feedback = []
@@ -225,12 +231,15 @@ def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSIN
     assert g.spin_until(future.done, 30)
     handle = future.result()
     assert handle.accepted
-    if cancel_after_s is not None:
-        g.spin_until(lambda: False, cancel_after_s)
-        handle.cancel_goal_async()
     result = handle.get_result_async()
+    if cancel_at_progress is not None:
+        assert g.spin_until(lambda: result.done() or any(
+            f.feedback.phase == Shift.Feedback.PHASE_HANDOVER and
+            f.feedback.progress >= cancel_at_progress for f in feedback), 60), g.logs()
+        assert not result.done(), [(f.feedback.phase, f.feedback.progress) for f in feedback]
+        handle.cancel_goal_async()
     assert g.spin_until(result.done, 120), g.logs()
-    if cancel_after_s is None:
+    if cancel_at_progress is None:
         # the feedback topic can trail the result in this process (a loaded fresh-clone run
         # had the phases up to HANDOVER only when the result came): wait for DONE
         g.spin_until(lambda: feedback and
@@ -239,7 +248,9 @@ def send_shift(g, client, target, handover=0.3, profile=Shift.Goal.PROFILE_COSIN
 
 
 def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_path, model_dir):
-    g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0})
+    # paced: the test process must see a HANDOVER feedback and cancel while the shift runs
+    g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0},
+                              plant_params=WAITING_PACE)
     try:
         # Every feedback message is checked, so the client keeps them all (the recorders'
         # deep history): with the default depth of 10, a loaded fresh-clone run (two
@@ -276,7 +287,7 @@ def test_upshift_under_torque_control_and_a_cancelled_downshift(ros_env, tmp_pat
         released = recorder.truth_after(g, settle + 300)
         assert released.clutch1_coil_current_a < 0.05   # clutch 1 released
         # a downshift cancelled half way hands the torque back: gear 2, clutch 1 off again
-        result, _ = send_shift(g, client, 1, handover=0.6, cancel_after_s=0.15)
+        result, _ = send_shift(g, client, 1, handover=0.6, cancel_at_progress=0.2)
         assert not result.success and 'cancelled' in result.message
         assert result.final_gear == 2 and result.tie_up_violations == 0
         assert g.spin_until(lambda: recorder.gear[-1].state == 2 and

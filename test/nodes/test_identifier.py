@@ -318,13 +318,19 @@ def test_a_capture_waits_for_a_publisher_the_new_node_has_not_seen_yet(ros_env, 
         g.close()
 
 
-def test_stop_capture_waits_for_a_held_sample_still_on_its_way(ros_env, tmp_path):
+def test_stop_capture_waits_for_a_held_sample_still_on_its_way(ros_env, tmp_path,
+                                                              monkeypatch):
     """until_sample_index: the last samples of a held bench, sent after the stop, are in.
 
     Without it the bag ends where the queue did (the demo waited a fixed 0.5 s instead); a
-    sample that never comes holds the stop for 2 s at most, and the reply names its topic.
+    sample that never comes holds the stop for the wait at most (8 s; 2 s here), and the
+    reply names its topic.
     """
     import threading
+
+    from mrfdct_ros.nodes import dmdc_identifier
+
+    monkeypatch.setattr(dmdc_identifier, '_CAPTURE_STOP_WAIT_S', 2.0)
 
     g = Graph(ros_env, tmp_path)
     node = None
