@@ -168,8 +168,13 @@ def autostart_run(env, log_dir, model_dir, steps, composed=False, check=None):
     # The plant is held at step 0 until this process's recorder has it. Composed, the loop
     # is matched within its process at once and would run ahead of the recorder; with
     # processes, under two CPU burners the recorder matched late too (657 of 1501 samples).
+    # Paced: this process must receive every sample. Unpaced, the composed loop ran ahead of
+    # it and one sample lost on the way (703 of 1500, an idle fresh-clone run) had left the
+    # driver's one-second history before the reader asked for it again (Fast DDS's periodic
+    # heartbeat is 3 s); at 250 steps/s the history holds 4 s.
     g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'},
-                              composed=composed, plant_params={'lockstep_hold_at_index': 0})
+                              composed=composed,
+                              plant_params={'lockstep_hold_at_index': 0, **WAITING_PACE})
     try:
         assert g.spin_until(lambda: 0 in recorder.measurements, 60), g.logs()
         client = g.node.create_client(SetParameters, '/bench/plant/set_parameters')
