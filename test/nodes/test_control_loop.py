@@ -169,9 +169,8 @@ def autostart_run(env, log_dir, model_dir, steps, composed=False, check=None):
     # is matched within its process at once and would run ahead of the recorder; with
     # processes, under two CPU burners the recorder matched late too (657 of 1501 samples).
     # Paced: this process must receive every sample. Unpaced, the composed loop ran ahead of
-    # it and one sample lost on the way (703 of 1500, an idle fresh-clone run) had left the
-    # driver's one-second history before the reader asked for it again (Fast DDS's periodic
-    # heartbeat is 3 s); at 250 steps/s the history holds 4 s.
+    # it by more than the driver's history (then 1000 samples), and sample 703 of 1500 never
+    # came (an idle fresh-clone run). The history is 5000 samples now, 20 s at this pace.
     g, recorder = start_graph(env, log_dir, model_dir, {'autostart_scenario': 'group_b'},
                               composed=composed,
                               plant_params={'lockstep_hold_at_index': 0, **WAITING_PACE})

@@ -27,8 +27,15 @@ NODE_SCRIPT = textwrap.dedent("""
     class Node_(Node):
         def __init__(self):
             super().__init__('teardown_probe')
-            self.create_timer(0.01, lambda: None)
-            print('ready', flush=True)
+            self.create_timer(0.01, self.tick)
+            self.ticks = 0
+
+        def tick(self):
+            # ready once the executor spins: run_nodes' start-up after the constructor took
+            # 1.5 s once on a loaded machine, and a SIGINT sent then timed it with the teardown
+            self.ticks += 1
+            if self.ticks == 1:
+                print('ready', flush=True)
 
         def destroy_node(self):
             # the CPUs each thread may use while the nodes are torn down

@@ -1,0 +1,80 @@
+"""The recorded 1 kHz streams' QoS over real DDS: a stalled recorder loses nothing."""
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+pytest.importorskip('rclpy')
+
+# A publisher of the recorded streams' QoS at 1 kHz of wall time, and a capture's reader
+# (the identifier's CAPTURE_QOS), each in a process of its own as on the bench.
+WRITER = textwrap.dedent("""
+    import sys, time, rclpy
+    from mrfdct_interfaces.msg import BenchMeasurement
+    from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS
+    rclpy.init()
+    node = rclpy.create_node('recorded_stream_writer')
+    pub = node.create_publisher(BenchMeasurement, '/stall/measurement', RECORDED_STREAM_QOS)
+    count = int(sys.argv[1])
+    while pub.get_subscription_count() == 0:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print('matched', flush=True)
+    sys.stdin.readline()
+    start = time.monotonic()
+    for k in range(count):
+        pub.publish(BenchMeasurement(sample_index=k))
+        time.sleep(max(0.0, start + (k + 1) * 0.001 - time.monotonic()))
+    print('sent', flush=True)
+    sys.stdin.readline()  # stays up (its history with it) until the test is done
+""")
+READER = textwrap.dedent("""
+    import sys, time, rclpy
+    from mrfdct_interfaces.msg import BenchMeasurement
+    from mrfdct_ros.nodes.dmdc_identifier import CAPTURE_QOS
+    rclpy.init()
+    node = rclpy.create_node('recorded_stream_reader')
+    seen = set()
+    node.create_subscription(BenchMeasurement, '/stall/measurement',
+                             lambda m: seen.add(m.sample_index), CAPTURE_QOS)
+    count, deadline = int(sys.argv[1]), time.monotonic() + float(sys.argv[2])
+    while len(seen) < count and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    print(len(seen), flush=True)
+""")
+
+
+def test_a_recorder_stalled_for_two_seconds_gets_every_sample(ros_env):
+    """The publishers keep five seconds (RECORDED_STREAM_QOS, depth 5000).
+
+    With a second of history (1000) this reader received 3982 of the 5000, and a demo
+    capture beside two CPU burners lost 33 samples (one fresh-clone run).
+    """
+    count, stall_s = 5000, 2.0
+    writer = subprocess.Popen([sys.executable, '-c', WRITER, str(count)], env=ros_env,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    reader = subprocess.Popen([sys.executable, '-c', READER, str(count), '30'], env=ros_env,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert writer.stdout.readline().strip() == 'matched'
+        time.sleep(0.5)  # the reader's side of the match
+        writer.stdin.write('go\n')
+        writer.stdin.flush()
+        time.sleep(1.0)
+        reader.send_signal(signal.SIGSTOP)
+        time.sleep(stall_s)
+        reader.send_signal(signal.SIGCONT)
+        assert writer.stdout.readline().strip() == 'sent'
+        received = int(reader.communicate(timeout=90)[0].strip())
+        print(f'[figure] a recorder stalled {stall_s} s behind a 1 kHz stream received '
+              f'{received} of {count} samples')
+        assert received == count
+    finally:
+        reader.send_signal(signal.SIGCONT)
+        for proc in (reader, writer):
+            if proc.poll() is None:
+                proc.kill()
+            proc.communicate()
