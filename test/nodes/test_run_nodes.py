@@ -31,8 +31,9 @@ NODE_SCRIPT = textwrap.dedent("""
             self.ticks = 0
 
         def tick(self):
-            # ready once the executor spins: run_nodes' start-up after the constructor took
-            # 1.5 s once on a loaded machine, and a SIGINT sent then timed it with the teardown
+            # ready once the executor spins: a SIGINT sent on a "ready" from the constructor
+            # timed the rest of run_nodes' start-up with the teardown (likely how a loaded
+            # fresh-clone run measured 5.53 s against 4.0 idle)
             self.ticks += 1
             if self.ticks == 1:
                 print('ready', flush=True)
