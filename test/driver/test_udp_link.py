@@ -99,9 +99,12 @@ def test_reading_is_bounded_to_max_per_period(bench, link):
     # a bucket of 8 at 4000/s: n datagrams need at least (n - 8) / 4000 s (no upper bound:
     # a loaded machine may run the thread late)
     assert elapsed_s >= (len(times) - 8) * PERIOD_S / 8 * 0.95, (len(times), elapsed_s)
-    # and in no stretch more than the bucket (8) beyond the rate: 8 + 40 take 40 / 4000 s
+    # and in no stretch more than the bucket (8) beyond the rate: 8 + 40 take 40 / 4000 s.
+    # Less one period: these are the callback's times, not the limiter's, and a callback run
+    # late shortens the stretch it starts (a loaded fresh-clone run: 9.47 ms against 9.5 with
+    # 5 % off). A limit of twice the rate would give 5 ms.
     spans = [times[k + 48] - times[k] for k in range(len(times) - 48)]
-    assert min(spans) >= 40 * PERIOD_S / 8 * 0.95, min(spans)
+    assert min(spans) >= 40 * PERIOD_S / 8 - PERIOD_S, min(spans)
 
 
 def test_close_stops_the_thread_promptly(bench):

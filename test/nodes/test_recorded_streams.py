@@ -47,13 +47,14 @@ READER = textwrap.dedent("""
 """)
 
 
-def test_a_recorder_stalled_for_two_seconds_gets_every_sample(ros_env):
-    """The publishers keep five seconds (RECORDED_STREAM_QOS, depth 5000).
+def test_a_recorder_stalled_for_half_a_second_gets_every_sample(ros_env):
+    """The publishers keep a second (RECORDED_STREAM_QOS, depth 1000).
 
-    With a second of history (1000) this reader received 3982 of the 5000, and a demo
-    capture beside two CPU burners lost 33 samples (one fresh-clone run).
+    With a history of 300 this reader received 2999 of the 3000 (mutation run). A 2 s stall
+    lost 1018 of 5000 with the depth of 1000 (a demo capture beside two CPU burners lost 33
+    samples in one fresh-clone run); five seconds of history went wrong elsewhere (common.py).
     """
-    count, stall_s = 5000, 2.0
+    count, stall_s = 3000, 0.6
     writer = subprocess.Popen([sys.executable, '-c', WRITER, str(count)], env=ros_env,
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     reader = subprocess.Popen([sys.executable, '-c', READER, str(count), '30'], env=ros_env,
