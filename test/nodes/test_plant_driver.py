@@ -692,22 +692,25 @@ def test_realtime_plant_zeroes_the_coils_when_the_driver_dies(graph):
     def carrying_now():  # the coil on in a sample due less than 0.1 s ago
         return ctl.truth and ctl.truth[-1].clutch1_coil_current_a > 0.9 and \
             time.time_ns() - stamp_ns(ctl.truth[-1]) < 100_000_000
-    # this thread answers the plant's samples: beside three CPU burners, on the normal
-    # scheduler, it once had no fresh sample with the coil on for the 60 s (1 run in 9)
-    with realtime_test_thread():
-        assert until_loaded(g, ctl, carrying_now, 60), g.logs()
     driver = next(p for p in g.procs if p.log_path.name == 'driver.log')
     plant = next(p for p in g.procs if p.log_path.name == 'plant.log')
-    # The sample of the kill is found by its stamp (the realtime plant stamps each sample
-    # with the wall time it falls due): this process's view of the stream can lag the plant
-    # by seconds on a loaded machine, so the last sample received is not where the plant is.
-    os.kill(plant.pid, signal.SIGSTOP)
-    killed_ns = time.time_ns()
-    driver.kill()
-    driver.wait(10)
-    g.procs.remove(driver)
-    time.sleep(0.5)
-    os.kill(plant.pid, signal.SIGCONT)
+    # this thread answers the plant's samples: beside three CPU burners, on the normal
+    # scheduler, it once had no fresh sample with the coil on for the 60 s (1 run in 9).
+    # It stays SCHED_FIFO until the kill: back on the normal scheduler between the two, it
+    # once came to the kill after the driver had ramped the coil down (0.000 A at the kill).
+    with realtime_test_thread():
+        assert until_loaded(g, ctl, carrying_now, 60), g.logs()
+        # The sample of the kill is found by its stamp (the realtime plant stamps each sample
+        # with the wall time it falls due): this process's view of the stream can lag the
+        # plant by seconds on a loaded machine, so the last sample received is not where the
+        # plant is.
+        os.kill(plant.pid, signal.SIGSTOP)
+        killed_ns = time.time_ns()
+        driver.kill()
+        driver.wait(10)
+        g.procs.remove(driver)
+        time.sleep(0.5)
+        os.kill(plant.pid, signal.SIGCONT)
     assert g.spin_until(lambda: stamp_ns(ctl.truth[-1]) >= killed_ns + 1_000_000_000, 30), \
         g.logs()
     killed, at_kill = next((t.sample_index, t.clutch1_coil_current_a) for t in ctl.truth
