@@ -47,8 +47,8 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 # on a busy machine) still gets every one (test_recorded_streams.py). Five seconds (5000) were
 # tried: in the next fresh-clone run the composed demo's client never saw its hold and two
 # same-seed lockstep runs differed (not explained, one run), so it stays at a second. Depth
-# does not enter QoS compatibility, and readers
-# keep their own depth, so a controller sees no more stale samples than before.
+# does not enter QoS compatibility, and readers keep their own depth, so a controller sees no
+# more stale samples than before.
 # Transient-local, so that a recorder that asks for it (a capture with a sample window) gets
 # the samples sent before its subscription matched: a publisher can match a new reader over
 # a second late on a loaded machine. Volatile readers (the nodes, ros2 topic echo) match it
