@@ -399,8 +399,17 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
     # The controller stalls here, not the plant. With the suite's load (a demo beside it) the
     # plant process itself once went 2 s without a sample, and the driver rightly latched a
     # feedback fault (1.5 s); test_a_dead_plant_is_a_feedback_fault tests that rule.
+    # The driver takes over after 0.2 s of wall time, not the config's 2 s, so that the
+    # stall stays short: Fast DDS's shared-memory transport (which rmw_fastrtps keeps under
+    # ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) has a Watchdog thread in every process that
+    # marks a port "not ok" when a listener waiting on it has not moved between two of its
+    # checks, about a second apart (SharedMemGlobal.hpp, Watchdog::run). Stopped for 2 s and
+    # more, the controller twice never heard a measurement again after SIGCONT (fresh-clone
+    # runs E1I1 and L1I1, 2026-12-21), as a recorder stopped behind a 1 kHz stream did. The
+    # takeover rule is the same: one wait that runs out, then the sample-clock watchdog.
     g, recorder = start_graph(ros_env, tmp_path, model_dir, {'idle_torque_nm': 40.0},
-                              driver_params={'sim_feedback_timeout_s': 10.0})
+                              driver_params={'sim_feedback_timeout_s': 10.0,
+                                             'lockstep_command_timeout_s': 0.2})
     try:
         # the recorder's truth subscription can match long after its measurement one (a CI
         # run had truth from sample 1627 on only): wait until it holds the hold's window
@@ -423,10 +432,13 @@ def test_a_stalled_controller_resumes_without_overshoot(ros_env, tmp_path, model
                        None)
             return on, off
 
-        # the driver takes over after 2 s (config); waited for, not slept: on a loaded
-        # machine the plant's steps after the takeover can come slowly
+        # the driver takes over after 0.2 s (above); waited for, not slept: on a loaded
+        # machine the plant's steps after the takeover can come slowly. 200 samples: the
+        # ramp to zero (safe_ramp_time_s 0.1 from the limit, 0.04 from the hold's 0.76 A) and
+        # the coil's decay below 0.05 A (L/R 30 ms: 80 ms) take about 120. With 300 and a
+        # 0.3 s wait the stall took 1.3 s on an idle machine.
         took_over = g.spin_until(lambda: takeover()[0] is not None and
-                                 recorder.last() - takeover()[0] > 300, 60)
+                                 recorder.last() - takeover()[0] > 200, 60)
         stopped_s = time.monotonic() - stopped_wall
         os.kill(controller.pid, signal.SIGCONT)
         assert took_over, f'the driver did not take over\n{g.logs()}'

@@ -29,8 +29,10 @@ from mrfdct_ros.nodes.common import LATCHED_QOS, STREAM_QOS  # noqa: E402
 NODES = 6
 # A params file for the launched plant: these tests need the graph talking, not fast. Free
 # running, the six nodes took 1.3 cores for the whole of the ros2 tools test (123 CPU-s of
-# its 68 s alone), the CPU the CLI start-ups and the other test sessions wait for.
-PACED_PLANT = '/**/plant:\n  ros__parameters:\n    lockstep_max_steps_per_s: 200.0\n'
+# its 68 s alone), the CPU the CLI start-ups and the other test sessions wait for; at 200
+# steps/s beside the other sessions it still took 162 CPU-s in 125 s (2026-12-21).
+PACED_PLANT = '/**/plant:\n  ros__parameters:\n    lockstep_max_steps_per_s: 50.0\n'
+TALKING_SAMPLES = 100  # two seconds of the paced graph
 
 
 class Launch:
@@ -108,7 +110,7 @@ def test_sim_launch_with_its_arguments_talks_and_stops_cleanly_on_ctrl_c(ros_env
         g.node.create_subscription(GearState, '/rig/gear_state', gear.append, LATCHED_QOS)
         launch = Launch(g.env, 'sim.launch.py', 'namespace:=rig', f'config_dir:={config}',
                         f'params_file:={params}', f'data_directory:={tmp_path / "data"}')
-        talking = g.spin_until(lambda: len(samples) > 500 and gear, 90)
+        talking = g.spin_until(lambda: len(samples) > TALKING_SAMPLES and gear, 90)
         if talking:
             assert parameter(g, '/rig/driver', 'diagnostics_period_s').double_value == 0.25
             assert parameter(g, '/rig/torque_controller', 'mode').string_value == 'pid'
@@ -184,7 +186,7 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         samples = []
         g.node.create_subscription(BenchMeasurement, '/bench/measurement',
                                    lambda m: samples.append(m.sample_index), STREAM_QOS)
-        assert g.spin_until(lambda: len(samples) > 500, 90), ''.join(launch.lines)
+        assert g.spin_until(lambda: len(samples) > TALKING_SAMPLES, 90), ''.join(launch.lines)
         # every topic the package publishes under /bench, and the diagnostics: echo --once,
         # started first, so that the event topics (shift_results) get theirs from the shift
         expected = {'/bench/measurement', '/bench/current_command', '/bench/torque_reference',
