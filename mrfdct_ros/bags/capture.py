@@ -1,10 +1,13 @@
-"""What a live capture writes of a sample-indexed stream: a window of samples, each once."""
+"""What a live capture writes of a sample-indexed stream: a window of samples, each once.
+
+And what it could not write: the samples missing from a stream of one message per sample.
+"""
 
 from __future__ import annotations
 
 from collections import deque
 
-__all__ = ['CaptureWindow', 'RecentIndices']
+__all__ = ['CaptureWindow', 'RecentIndices', 'SampleHoles']
 
 
 class CaptureWindow:
@@ -51,3 +54,50 @@ class RecentIndices:
         self._order.append(index)
         self._seen.add(index)
         return True
+
+
+class SampleHoles:
+    """The samples missing from a stream of one message per sample, as they arrive.
+
+    A recorder that falls more than the publishers' history behind loses samples for good,
+    and the bag then has a hole that identification splits at. Fed the new indices of one
+    topic in arrival order (RecentIndices has dropped the repeats). A stream with fewer than
+    PER_SAMPLE steps of one per jump (a state every 50 samples, gear changes) is not one
+    message per sample and has no holes to report; nor has one that went back (a reset).
+    """
+
+    PER_SAMPLE = 10
+
+    def __init__(self):
+        """An empty stream."""
+        self._previous: int | None = None
+        self.unit_steps = 0
+        self.holes: list[tuple[int, int]] = []   # (the sample before the hole, samples missing)
+        self.went_back = False
+
+    def add(self, index: int) -> None:
+        """The next new index of the stream."""
+        if self._previous is not None:
+            step = index - self._previous
+            if step == 1:
+                self.unit_steps += 1
+            elif step > 1:
+                self.holes.append((self._previous, step - 1))
+            else:
+                self.went_back = True
+        self._previous = index
+
+    def missing(self) -> int:
+        """Samples missing so far; 0 for a stream that is not one message per sample."""
+        if self.went_back or self.unit_steps < self.PER_SAMPLE * max(len(self.holes), 1):
+            return 0
+        return sum(count for _, count in self.holes)
+
+    def describe(self) -> str:
+        """'N samples missing in M holes, the first after sample K'; '' for none."""
+        missing = self.missing()
+        if not missing:
+            return ''
+        return (f"{missing} sample{'s' if missing > 1 else ''} missing in {len(self.holes)} "
+                f"hole{'s' if len(self.holes) > 1 else ''}, the first after sample "
+                f'{self.holes[0][0]}')

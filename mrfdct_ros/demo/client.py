@@ -151,6 +151,7 @@ class BenchClient:
         # lockstep: the step the plant is held at while this client sets the next run up
         # (plant parameter lockstep_hold_at_index); None: not held (or a realtime plant)
         self.held_at: int | None = None
+        self.capture_holes: list[str] = []  # the last stop_capture's 'topic: N samples missing'
         node = self.node
         node.create_subscription(BenchMeasurement, f'{self.ns}/measurement', self._on_measurement,
                                  RECORD_QOS, raw=True)
@@ -356,6 +357,8 @@ class BenchClient:
             raise DemoError(f'stop capture: {reply.message}')
         if 'had not reached' in reply.message:
             raise DemoError(f'stop capture: {reply.message}')
+        self.capture_holes = [part for part in reply.message.split('; ')[1:]
+                              if ' missing in ' in part]
         return int(reply.messages_written)
 
     def start(self, service: str, name: str) -> tuple[int, int]:

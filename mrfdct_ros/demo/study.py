@@ -186,7 +186,7 @@ class Study:
             duration = entry['duration_s'] + entry.get('lead_in_s', 0.0)
             bench.run('excitation/start_program', name, self._timeout(int(duration / DT_S)),
                       self._progress(name))
-            written = bench.stop_capture()
+            written = self._stop_capture(bench)
             recorded[name] = {'bag': str(path), 'duration_s': duration, 'messages': written}
             self.say(f'    {name}: {duration:.1f} s, {written} messages -> {path}')
         self.results['experiments'] = recorded
@@ -227,6 +227,14 @@ class Study:
                 self.say(f'    {spec:<24} {model.structure:<10} held-out fit '
                          + ' '.join(f'{v:5.1f}' for v in held) + ' %  '
                          f'rho {model.spectral_radius:.4f}')
+
+    def _stop_capture(self, bench: BenchClient) -> int:
+        """Close the capture; its message count. Samples it missed are said and kept."""
+        written = bench.stop_capture()
+        for hole in bench.capture_holes:
+            self.results.setdefault('capture_holes', []).append(hole)
+            self.say(f'    warning: the capture lost samples: {hole}')
+        return written
 
     def _hand_over_to_controller(self, bench: BenchClient) -> None:
         if self._controller_on:
@@ -270,7 +278,7 @@ class Study:
         bench.shift(1, 0.3)
         bench.set_parameters('torque_controller', mode='feedforward_pid')
         self.results['tracking_bag'] = {'bag': str(self.bags / 'tracking'),
-                                        'messages': bench.stop_capture()}
+                                        'messages': self._stop_capture(bench)}
 
     def upshifts(self, bench: BenchClient) -> None:
         """Step 4: local inverse models per torque group, then the upshift series."""
@@ -290,7 +298,7 @@ class Study:
         expected = 2 * len(groups)
         bench.spin_until(lambda: len(bench.shift_results) - before >= expected, 30,
                          f'{expected} shift results')
-        messages = bench.stop_capture()
+        messages = self._stop_capture(bench)
         window = bench.window(start, start + samples)
         self.traces['upshift_series'] = window
         shifts = []

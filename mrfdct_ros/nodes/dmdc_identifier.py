@@ -32,7 +32,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
-from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices
+from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices, SampleHoles
 from mrfdct_ros.bags.cdr_layout import header_sample_index
 from mrfdct_ros.bags.reader import BagError, segments_from_bags
 from mrfdct_ros.bags.typestore import make_typestore
@@ -137,6 +137,7 @@ class DmdcIdentifierNode(Node):
         self.capture_subs = []
         self.capture_counts: dict[str, int] = {}  # topic -> messages written
         self.capture_latest: dict[str, int] = {}  # indexed topic -> highest sample written, -1
+        self.capture_holes: dict[str, SampleHoles] = {}  # indexed topic -> its missing samples
         self.workers: set[threading.Thread] = set()
         self.stopping = threading.Event()
         self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
@@ -391,6 +392,8 @@ class DmdcIdentifierNode(Node):
 
     def _recorder(self, topic: str, ros_type: str, window: CaptureWindow | None):
         recent = RecentIndices()
+        if window is not None:
+            holes = self.capture_holes[topic] = SampleHoles()
 
         def record(raw: bytes):
             if self.capture is None:
@@ -399,6 +402,7 @@ class DmdcIdentifierNode(Node):
                 index = header_sample_index(raw)
                 if not window.contains(index) or not recent.add(index):
                     return
+                holes.add(index)
             self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
             self.capture_counts[topic] += 1
             if window is not None and index > self.capture_latest[topic]:
@@ -433,6 +437,7 @@ class DmdcIdentifierNode(Node):
         self.capture_subs = []
         self.capture_counts = {}
         self.capture_latest = {}
+        self.capture_holes = {}
         capture, self.capture = self.capture, None
         if capture is not None:
             capture.__exit__(None, None, None)
@@ -471,17 +476,23 @@ class DmdcIdentifierNode(Node):
     def _on_stop_capture(self, request, response):
         until = int(request.until_sample_index)
         short = self._wait_for_sample(until) if until and self.capture is not None else []
-        capture = self._close_capture()
+        trackers = self.capture_holes
+        capture = self._close_capture()  # writes what was still queued: the holes after it
+        holes = {topic: text for topic, tracker in sorted(trackers.items())
+                 if (text := tracker.describe())}
         if capture is None:
             response.success, response.message = False, 'no capture is running'
             return response
         response.success = True
         response.bag_path = str(capture.path)
         response.messages_written = capture.count
+        # A hole is a result worth knowing before identification splits the data at it: the
+        # recorder fell more than the publishers' history (a second) behind.
         response.message = f'{capture.count} messages in {capture.path}' + (
             f'; {short} had not reached sample {until} after {_CAPTURE_STOP_WAIT_S} s'
-            if short else '')
-        self.get_logger().info(f'capture stopped: {response.message}')
+            if short else '') + ''.join(f'; {topic}: {text}' for topic, text in holes.items())
+        log = self.get_logger().warn if holes else self.get_logger().info
+        log(f'capture stopped: {response.message}')
         return response
 
 

@@ -5,7 +5,7 @@ from builtin_interfaces.msg import Time
 from mrfdct_interfaces.msg import BenchMeasurement, ControllerState, TorqueReference
 from rclpy.serialization import serialize_message
 
-from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices
+from mrfdct_ros.bags.capture import CaptureWindow, RecentIndices, SampleHoles
 from mrfdct_ros.bags.cdr_layout import header_sample_index
 
 
@@ -32,3 +32,28 @@ def test_a_sample_offered_again_is_kept_once_but_a_reset_is_recorded():
     # a stream, a waiting step offered twice, the scheduler re-sending k and k + 1
     offered = [10, 11, 12, 12, 12, 13, 12, 13, 14, 0, 1, 2]
     assert [k for k in offered if recent.add(k)] == [10, 11, 12, 13, 14, 0, 1, 2]
+
+
+def holes_of(indices):
+    holes = SampleHoles()
+    for index in indices:
+        holes.add(index)
+    return holes
+
+
+def test_the_samples_missing_from_a_stream_of_one_per_sample_are_counted():
+    dense = holes_of([*range(100, 500), *range(533, 900), *range(905, 1000)])
+    assert dense.missing() == 33 + 5 and dense.holes == [(499, 33), (899, 5)]
+    assert dense.describe() == '38 samples missing in 2 holes, the first after sample 499'
+    assert holes_of(range(0, 30)).describe() == ''
+    one = holes_of([*range(0, 20), *range(21, 40)])
+    assert one.describe() == '1 sample missing in 1 hole, the first after sample 19'
+
+
+def test_sparse_streams_and_resets_have_no_holes():
+    assert holes_of(range(0, 5000, 50)).missing() == 0   # a controller state every 50
+    # gear states: on change and on the wall clock, now and then at consecutive samples
+    assert holes_of([0, 1, 700, 701, 702, 1500, 2600, 2601]).missing() == 0
+    assert holes_of([*range(500, 600), *range(0, 100)]).missing() == 0  # a plant reset
+    # a hole in a stream too short to tell it is one per sample
+    assert holes_of([0, 1, 2, 3, 10, 11, 12]).missing() == 0

@@ -242,7 +242,7 @@ def test_a_capture_records_from_its_reply_on_in_its_sample_window(ros_env, tmp_p
                 pub.publish(BenchMeasurement(sample_index=index, output_torque_nm=float(k)))
         time.sleep(2.0)  # DDS fills the capture's queue; no callback runs meanwhile
         stop = node._on_stop_capture(StopCapture.Request(), StopCapture.Response())
-        assert stop.success, stop.message
+        assert stop.success and 'missing' not in stop.message, stop.message
         series = read_series(stop.bag_path, {'k': '/bench/indexed:sample_index'}, 'log')
         np.testing.assert_array_equal(series['k'][1], np.arange(100, 2001))
         refused = node._on_start_capture(StartCapture.Request(
@@ -251,6 +251,45 @@ def test_a_capture_records_from_its_reply_on_in_its_sample_window(ros_env, tmp_p
         assert not refused.success and 'last_sample_index 10 is before first_sample_index' \
             ' 50' in refused.message
         assert not (tmp_path / 'backwards').exists()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        g.close()
+
+
+def test_stop_capture_names_the_samples_a_capture_lost(ros_env, tmp_path):
+    """A recorder that fell more than the publishers' history behind has a hole: said.
+
+    The hole is made here by not sending samples 1000..1249 of a measurement stream; a
+    controller state every 50 samples beside it is no hole.
+    """
+    from mrfdct_interfaces.msg import ControllerState
+
+    g = Graph(ros_env, tmp_path)
+    node = None
+    try:
+        measurement = g.node.create_publisher(BenchMeasurement, '/bench/holed', CAPTURE_QOS)
+        state = g.node.create_publisher(ControllerState, '/bench/sparse', CAPTURE_QOS)
+        node = unspun_identifier(g, '/bench/sparse')
+        assert g.spin_until(lambda: '/bench/holed' in dict(node.get_topic_names_and_types()),
+                            30)
+        reply = node._on_start_capture(StartCapture.Request(
+            bag_path=str(tmp_path / 'holed'), topics=['/bench/holed', '/bench/sparse']),
+            StartCapture.Response())
+        assert reply.success, reply.message
+        sent = [k for k in range(3000) if not 1000 <= k < 1250]
+        for k in sent:
+            measurement.publish(BenchMeasurement(sample_index=k))
+            if k % 50 == 0:
+                state.publish(ControllerState(sample_index=k))
+        time.sleep(2.0)  # DDS fills the capture's queues; no callback runs meanwhile
+        stop = node._on_stop_capture(StopCapture.Request(), StopCapture.Response())
+        assert stop.success, stop.message
+        assert stop.message.endswith('; /bench/holed: 250 samples missing in 1 hole, the first '
+                                     'after sample 999'), stop.message
+        assert '/bench/sparse:' not in stop.message
+        series = read_series(stop.bag_path, {'k': '/bench/holed:sample_index'}, 'log')
+        np.testing.assert_array_equal(series['k'][1], sent)
     finally:
         if node is not None:
             node.destroy_node()
