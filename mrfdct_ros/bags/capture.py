@@ -71,6 +71,7 @@ class SampleHoles:
     def __init__(self):
         """An empty stream."""
         self._previous: int | None = None
+        self.latest = -1   # the highest index so far
         self.unit_steps = 0
         self.holes: list[tuple[int, int]] = []   # (the sample before the hole, samples missing)
         self.went_back = False
@@ -86,6 +87,7 @@ class SampleHoles:
             else:
                 self.went_back = True
         self._previous = index
+        self.latest = max(self.latest, index)
 
     def missing(self) -> int:
         """Samples missing so far; 0 for a stream that is not one message per sample."""

@@ -136,8 +136,8 @@ class DmdcIdentifierNode(Node):
         self.capture: BagWriter | None = None
         self.capture_subs = []
         self.capture_counts: dict[str, int] = {}  # topic -> messages written
-        self.capture_latest: dict[str, int] = {}  # indexed topic -> highest sample written, -1
-        self.capture_holes: dict[str, SampleHoles] = {}  # indexed topic -> its missing samples
+        # indexed topic -> what was written of it: the highest sample, the missing ones
+        self.capture_indexed: dict[str, SampleHoles] = {}
         self.workers: set[threading.Thread] = set()
         self.stopping = threading.Event()
         self.models_pub = self.create_publisher(StateSpaceModel, 'models', LATCHED_QOS)
@@ -346,8 +346,6 @@ class DmdcIdentifierNode(Node):
             msg_type = getattr(module, name)
             indexed = list(msg_type.get_fields_and_field_types())[:2] == ['header',
                                                                            'sample_index']
-            if indexed:
-                self.capture_latest[topic] = -1
             self.capture_subs.append(self.create_subscription(
                 msg_type, topic, self._recorder(topic, ros_type, window if indexed else None),
                 self._capture_qos(topic, indexed and window.first > 0), raw=True))
@@ -393,7 +391,7 @@ class DmdcIdentifierNode(Node):
     def _recorder(self, topic: str, ros_type: str, window: CaptureWindow | None):
         recent = RecentIndices()
         if window is not None:
-            holes = self.capture_holes[topic] = SampleHoles()
+            written = self.capture_indexed[topic] = SampleHoles()
 
         def record(raw: bytes):
             if self.capture is None:
@@ -402,11 +400,9 @@ class DmdcIdentifierNode(Node):
                 index = header_sample_index(raw)
                 if not window.contains(index) or not recent.add(index):
                     return
-                holes.add(index)
+                written.add(index)
             self.capture.write(topic, ros_type, self.get_clock().now().nanoseconds, raw)
             self.capture_counts[topic] += 1
-            if window is not None and index > self.capture_latest[topic]:
-                self.capture_latest[topic] = index
         return record
 
     def _publish_diagnostics(self) -> None:
@@ -436,8 +432,7 @@ class DmdcIdentifierNode(Node):
             self.destroy_subscription(sub)
         self.capture_subs = []
         self.capture_counts = {}
-        self.capture_latest = {}
-        self.capture_holes = {}
+        self.capture_indexed = {}
         capture, self.capture = self.capture, None
         if capture is not None:
             capture.__exit__(None, None, None)
@@ -468,7 +463,8 @@ class DmdcIdentifierNode(Node):
             for sub in self.capture_subs:
                 self._drain(sub)
             self._flush_capture()  # the timer that flushes waits for this callback
-            short = sorted(t for t, latest in self.capture_latest.items() if latest < index)
+            short = sorted(t for t, written in self.capture_indexed.items()
+                           if written.latest < index)
             if not short or time.monotonic() > deadline:
                 return short
             time.sleep(0.002)
@@ -476,7 +472,7 @@ class DmdcIdentifierNode(Node):
     def _on_stop_capture(self, request, response):
         until = int(request.until_sample_index)
         short = self._wait_for_sample(until) if until and self.capture is not None else []
-        trackers = self.capture_holes
+        trackers = self.capture_indexed
         capture = self._close_capture()  # writes what was still queued: the holes after it
         holes = {topic: text for topic, tracker in sorted(trackers.items())
                  if (text := tracker.describe())}
