@@ -31,9 +31,8 @@ from mrfdct_ros.nodes.entry import STOP
 from mrfdct_ros.paths import find_data
 
 __all__ = ['LATCHED_QOS', 'NEWEST_QOS', 'RECORDED_STREAM_QOS', 'SCHEDULING_SPECS', 'STREAM_QOS',
-           'Range', 'SubscriptionWhileEnabled', 'apply_scheduling', 'declare_parameters',
-           'parameter_values', 'run_node', 'run_nodes', 'seconds_from_stamp',
-           'stamp_from_seconds', 'use_fastdds_profiles']
+           'Range', 'apply_scheduling', 'declare_parameters', 'parameter_values', 'run_node',
+           'run_nodes', 'seconds_from_stamp', 'stamp_from_seconds', 'use_fastdds_profiles']
 
 # How long a node may take to leave once asked to stop (it takes about 0.25 s): below the
 # 5 s after which ros2 launch escalates from SIGINT to SIGTERM.
@@ -105,35 +104,6 @@ SCHEDULING_SPECS = {
     'cpu_affinity': ('', 'CPUs of the loop threads, a string: "1" or "0,1" (on the command '
                      'line quoted, -p cpu_affinity:="\'1\'"); empty: any', True),
 }
-
-
-class SubscriptionWhileEnabled:
-    """A subscription that exists only while its node is enabled (`set_enabled`).
-
-    A reader of a 1 kHz stream in another process costs its publisher a write to it per
-    sample (about 95 us for a BenchMeasurement here) and itself a take, whether or not it
-    uses the sample: a disabled controller or excitation node reads nothing. On enabling,
-    the new subscription matches within moments; a lockstep plant offers a waiting step again
-    (every 0.5 s), so a step sent before the match is answered, not lost.
-    """
-
-    def __init__(self, node: Node, msg_type, topic: str, callback, qos: QoSProfile,
-                 enabled: bool):
-        """Subscribe now if enabled."""
-        self._node, self._args = node, (msg_type, topic, callback, qos)
-        self.subscription = None
-        self.set_enabled(enabled)
-
-    def set_enabled(self, enabled: bool) -> bool:
-        """Subscribe (True) or unsubscribe (False); whether that changed anything."""
-        if enabled == (self.subscription is not None):
-            return False
-        if enabled:
-            self.subscription = self._node.create_subscription(*self._args)
-        else:
-            self._node.destroy_subscription(self.subscription)
-            self.subscription = None
-        return True
 
 
 def _cpu_list(text: str) -> set[int]:

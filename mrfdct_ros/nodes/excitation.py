@@ -4,8 +4,7 @@ Subscribes measurement (BenchMeasurement); publishes current_command (ClutchCurr
 measurement, same sample_index) while enabled: the running program's currents, zero when
 idle. Services ~/start_program (StartScenario: a program name from program_file) and
 ~/stop_program (Trigger). Disable the torque controller while this node has the currents, and
-this node (enabled: false) while the controller has them: disabled, it does not subscribe to
-measurement at all, and disabling it stops a running program. The signals are
+this node (enabled: false) while the controller has them. The signals are
 mrfdct_ros.ident.excitation.
 """
 
@@ -21,7 +20,6 @@ from mrfdct_ros.ident.excitation import ProgramError, load_programs
 from mrfdct_ros.nodes.common import (
     RECORDED_STREAM_QOS,
     STREAM_QOS,
-    SubscriptionWhileEnabled,
     declare_parameters,
     parameter_values,
     run_node,
@@ -65,9 +63,8 @@ class ExcitationNode(Node):
         self.last_index = None
         self.command_pub = self.create_publisher(ClutchCurrents, 'current_command',
                                                  RECORDED_STREAM_QOS)
-        self.measurements = SubscriptionWhileEnabled(self, BenchMeasurement, 'measurement',
-                                                     self._on_measurement, STREAM_QOS,
-                                                     self.enabled)
+        self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
+                                 STREAM_QOS)
         self.create_service(StartScenario, '~/start_program', self._on_start)
         self.create_service(Trigger, '~/stop_program', self._on_stop)
         self.get_logger().info(f'excitation ready: {len(self.programs)} programs from {path}')
@@ -76,12 +73,6 @@ class ExcitationNode(Node):
         error = _validate(values)
         if error is None:
             self.enabled = bool(values['enabled'])  # read on every sample: kept, not looked up
-            if hasattr(self, 'measurements') and self.measurements.set_enabled(self.enabled):
-                # the samples of the gap are unknown: a start waits for the next one
-                self.last_index = None
-                if self.program is not None:
-                    self.get_logger().info(f'program {self.program.name} stopped: disabled')
-                    self.program = None
         return error
 
     def _on_measurement(self, msg: BenchMeasurement) -> None:

@@ -3,7 +3,6 @@
 Subscribes measurement (BenchMeasurement), torque_reference (TorqueReference), models
 (StateSpaceModel, transient-local: inverse models are hot-swapped after validation); publishes
 current_command (ClutchCurrents, one per measurement, same sample_index) and controller_state.
-Disabled (enabled: false), it publishes nothing and does not subscribe to measurement.
 The logic is mrfdct_ros.control.TorqueControlCore.
 """
 
@@ -31,7 +30,6 @@ from mrfdct_ros.nodes.common import (
     NEWEST_QOS,
     RECORDED_STREAM_QOS,
     STREAM_QOS,
-    SubscriptionWhileEnabled,
     declare_parameters,
     parameter_values,
     run_node,
@@ -150,9 +148,8 @@ class TorqueControllerNode(Node):
                                                RECORDED_STREAM_QOS)
         # Depth 1: after a stall only the newest measurement is handled, never a queue of
         # stale ones (lockstep sends one at a time, so nothing is lost there).
-        self.measurements = SubscriptionWhileEnabled(self, BenchMeasurement, 'measurement',
-                                                     self._on_measurement, NEWEST_QOS,
-                                                     bool(values['enabled']))
+        self.create_subscription(BenchMeasurement, 'measurement', self._on_measurement,
+                                 NEWEST_QOS)
         self.dropped_measurements = 0
         self._last_control_s = None  # sample time of the latest controlled step
         self._drop_log_wall = -float('inf')
@@ -192,16 +189,6 @@ class TorqueControllerNode(Node):
                 gains = _gains(values, gear)
                 if gains != self.core.config.gains[gear]:
                     self.core.set_gains(gear, gains)
-            if self.measurements.set_enabled(bool(values['enabled'])):
-                # Nothing was measured here while disabled: a bumpless enable starts from rest
-                # (this node commanded nothing). The references kept coming, each sent as the
-                # step before it was measured: so a lockstep step offered again after the
-                # enable is known as answered already, as when this node read every sample,
-                # and lockstep runs repeat to the bit.
-                self.pending, self.last_measurement_wall = None, None
-                self.last_commands = np.zeros(2)
-                latest = self.latest_reference
-                self.last_index = latest.sample_index - 1 if latest is not None else -1
             if values['enabled'] and not previous['enabled']:
                 if values['reset_on_enable']:
                     self.core.reset()
