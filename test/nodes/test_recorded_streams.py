@@ -15,7 +15,7 @@ pytest.importorskip('rclpy')
 WRITER = textwrap.dedent("""
     import sys, time, rclpy
     from mrfdct_interfaces.msg import BenchMeasurement
-    from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS
+    from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS, stamp_from_seconds
     rclpy.init()
     node = rclpy.create_node('recorded_stream_writer')
     pub = node.create_publisher(BenchMeasurement, '/stall/measurement', RECORDED_STREAM_QOS)
@@ -26,9 +26,8 @@ WRITER = textwrap.dedent("""
     sys.stdin.readline()
     start = time.monotonic()
     for k in range(count):
-        now_ns = time.time_ns()
         msg = BenchMeasurement(sample_index=k)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        msg.header.stamp = stamp_from_seconds(time.time())  # when it was sent, wall clock
         pub.publish(msg)
         time.sleep(max(0.0, start + (k + 1) * 0.001 - time.monotonic()))
     print('sent', flush=True)
@@ -63,8 +62,8 @@ def test_a_recorder_stalled_for_half_a_second_gets_every_sample(ros_env):
     The reader takes raw CDR, as the identifier's capture does, and catches up faster for it.
     (The deserialising reader it replaced lost one sample once, beside the whole suite and two
     CPU burners; whether for its cost was not shown.) It prints how far behind it fell: the
-    slack is the history plus the shared-memory port queue. With a history of
-    300 this reader received 2999 of the 3000 (mutation run, idle, raw reader). A 2 s stall
+    slack is the history plus the shared-memory port queue. With a history of 300 this reader
+    received 2999 of the 3000 (mutation run, idle, raw reader). A 2 s stall
     lost 1018 of 5000 with the depth of 1000 (a demo capture beside two CPU burners lost 33
     samples in one fresh-clone run); five seconds of history went wrong elsewhere (common.py).
     """
