@@ -103,8 +103,13 @@ def ping_pong_floor(env, log_dir, samples=2000):
             'round_trip_p99_ms': float(np.percentile(rtts, 99)), 'samples': int(len(rtts))}
 
 
-def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8.0):
-    """publish_all False: no truth topic, controller_state every 20th step."""
+def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8.0,
+                  composed=False):
+    """publish_all False: no truth topic, controller_state every 20th step.
+
+    composed: plant, driver, controller and scheduler in one `composed` process (this
+    process still takes the commands over DDS from it: one hop).
+    """
     from helpers.graph import Graph
     from mrfdct_interfaces.msg import ClutchCurrents
 
@@ -119,10 +124,10 @@ def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8
             latencies.append(now - seconds_from_stamp(msg.header.stamp))
     g.node.create_subscription(ClutchCurrents, '/bench/current_command', on_command,
                                STREAM_QOS)
-    g.start('plant', 'plant', params_files=['plant.yaml'],
-            params={'clock_mode': 'realtime', 'physics.sample_time_s': sample_time_s,
-                    'publish_truth': publish_all})
-    g.start('driver', 'driver', params_files=['driver.yaml'])
+    nodes = {'plant': (['plant.yaml'], {'clock_mode': 'realtime',
+                                        'physics.sample_time_s': sample_time_s,
+                                        'publish_truth': publish_all}),
+             'driver': (['driver.yaml'], {})}
     # The inverse models were identified at 1 ms, so at other rates the controller runs PID.
     with_models = abs(sample_time_s - 0.001) < 1e-12
     controller = {'dt_nominal_s': sample_time_s, 'wait_for_reference': False,
@@ -131,10 +136,13 @@ def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8
     if with_models:
         controller.update(gear1_inverse_model=model_dir / 'gear1_inverse.yaml',
                           gear2_inverse_model=model_dir / 'gear2_inverse.yaml')
-    g.start('controller', 'torque_controller', params_files=['controller.yaml'],
-            params=controller)
-    g.start('scheduler', 'shift_scheduler', params_files=['scheduler.yaml'],
-            params={'dt_s': sample_time_s})
+    nodes['torque_controller'] = (['controller.yaml'], controller)
+    nodes['shift_scheduler'] = (['scheduler.yaml'], {'dt_s': sample_time_s})
+    if composed:
+        g.start_composed('composed', nodes)
+    else:
+        for name, (files, params) in nodes.items():
+            g.start(name, name, params_files=files, params=params)
     try:
         g.spin_until(lambda: len(latencies) > 200, 60)
         latencies.clear()
@@ -145,7 +153,7 @@ def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8
     if not len(values):
         raise RuntimeError(f'no commands at {sample_time_s} s sample time:\n{g.logs()}')
     return {'sample_time_s': sample_time_s, 'mode': controller['mode'],
-            'publish_all': publish_all,
+            'publish_all': publish_all, 'composed': composed,
             'commands': int(len(values)),
             'commands_per_s': float(len(values) / seconds),
             'latency_median_ms': float(np.median(values)),

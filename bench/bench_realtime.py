@@ -218,7 +218,8 @@ def main(argv=None):
     parser.add_argument('--no-capture', action='store_true',
                         help='without the identifier capturing (what the capture costs)')
     parser.add_argument('--sim-graph', action='store_true',
-                        help='also the sim graph (plant node in realtime), 500 Hz and 1 kHz')
+                        help='also the sim graph (plant node in realtime), 500 Hz and 1 kHz; '
+                        'with --composed also its four nodes in one process')
     parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'realtime.json'))
     args = parser.parse_args(argv)
     from bench_control import graph_latency, ping_pong_floor
@@ -265,10 +266,12 @@ def main(argv=None):
             print('  CPU, % of a core: ' + ', '.join(
                 f'{name} {percent:.0f}' for name, percent in row['cpu_percent'].items()))
         if args.sim_graph:
-            results['sim_graph'] = [graph_latency(env, work, work, dt, False, seconds=10.0)
-                                    for dt in (0.002, 0.001)]
+            results['sim_graph'] = [
+                graph_latency(env, work, work, dt, False, seconds=10.0, composed=composed)
+                for dt in (0.002, 0.001) for composed in (False, True)[:1 + args.composed]]
             for row in results['sim_graph']:
-                print(f"sim graph {1 / row['sample_time_s']:.0f} Hz ({row['mode']}, lean): "
+                how = 'composed' if row['composed'] else 'processes'
+                print(f"sim graph {1 / row['sample_time_s']:.0f} Hz ({row['mode']}, lean, {how}): "
                       f"stamp -> command median {row['latency_median_ms']:.3f} ms, p99 "
                       f"{row['latency_p99_ms']:.3f} ms, {row['commands_per_s']:.0f} commands/s,"
                       f" missed deadlines {row['missed_deadlines_per_1000']:.1f} per 1000")

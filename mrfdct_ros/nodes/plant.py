@@ -53,6 +53,7 @@ from mrfdct_ros.plant import (
     plant_profile,
 )
 from mrfdct_ros.plant.params import PHYSICS_DESCRIPTIONS
+from mrfdct_ros.plant.schedule import SampleSchedule
 
 __all__ = ['PlantNode', 'main']
 
@@ -165,7 +166,8 @@ class PlantNode(Node):
                 self.create_timer(max(self.step_period_s, 0.001), self._on_pace_timer)
             self._publish()
         else:
-            self.create_timer(self.plant.params.sample_time_s, self._on_realtime_tick)
+            self.tick_timer = self.create_timer(self.plant.params.sample_time_s,
+                                                self._on_realtime_tick)
         self.get_logger().info(
             f"plant ready: profile {profile.name}, {values['clock_mode']} mode, "
             f"dt {self.plant.params.sample_time_s} s, seed {values['seed']}")
@@ -197,7 +199,7 @@ class PlantNode(Node):
         self.max_catch_up = int(values['max_catch_up_steps'])
         self._last_publish_wall = time.monotonic()
         self._step_wall = self._last_publish_wall  # lockstep: when the waiting step began
-        self._origin_wall = None  # realtime: monotonic time of step 0
+        self.schedule = SampleSchedule(self.plant.params.sample_time_s)  # realtime
         self._origin_stamp_ns = 0  # realtime: ROS time of step 0
 
     # --- stepping ------------------------------------------------------------------------
@@ -244,8 +246,8 @@ class PlantNode(Node):
             now = time.monotonic()
             answered = now
             stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            if self._origin_wall is not None and stamp_ns:
-                answered = self._origin_wall + (stamp_ns - self._origin_stamp_ns) * 1e-9
+            if self.schedule.started and stamp_ns:
+                answered = self.schedule.wall_time((stamp_ns - self._origin_stamp_ns) * 1e-9)
             self.held_command = command
             self.valid_until_wall = min(now, answered + _COMMAND_AGE_LIMIT_S) + \
                 self.command_timeout_s
@@ -313,23 +315,22 @@ class PlantNode(Node):
 
     def _on_realtime_tick(self) -> None:
         now = time.monotonic()
-        if self._origin_wall is None:
-            self._origin_wall = now
-            self._origin_stamp_ns = self.get_clock().now().nanoseconds
+        if not self.schedule.started:
+            late_s = self.schedule.start(now, self.tick_timer.time_until_next_call() * 1e-9)
+            self._origin_stamp_ns = self.get_clock().now().nanoseconds - round(late_s * 1e9)
             self._publish()
             return
         # A 1 kHz timer in Python overruns; stepping by elapsed time keeps the sample clock
         # (and so every time constant and timeout downstream) true to the wall clock.
-        dt = self.plant.params.sample_time_s
         first = self.plant.step_index
-        due = int((now - self._origin_wall) / dt) - first
+        due = self.schedule.due(now, first)
         if due <= 0:
             return
         # The bench controller's rule, step by step: no command for command_timeout_s zeroes
         # the coils from the step where it fell stale, also inside a catch-up after a stall.
         commands = np.repeat(self.held_command[None, :], due, axis=0)
         if self.valid_until_wall is not None and np.any(self.held_command != 0):
-            fresh = max(0, math.ceil((self.valid_until_wall - self._origin_wall) / dt) - first)
+            fresh = self.schedule.steps_before(self.valid_until_wall, first)
             if fresh < due:
                 commands[fresh:] = 0.0
                 self.held_command = np.zeros(2)  # as the bench controller does
