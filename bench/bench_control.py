@@ -138,11 +138,7 @@ def graph_latency(env, log_dir, model_dir, sample_time_s, publish_all, seconds=8
                           gear2_inverse_model=model_dir / 'gear2_inverse.yaml')
     nodes['torque_controller'] = (['controller.yaml'], controller)
     nodes['shift_scheduler'] = (['scheduler.yaml'], {'dt_s': sample_time_s})
-    if composed:
-        g.start_composed('composed', nodes)
-    else:
-        for name, (files, params) in nodes.items():
-            g.start(name, name, params_files=files, params=params)
+    g.start_nodes(nodes, composed)
     try:
         g.spin_until(lambda: len(latencies) > 200, 60)
         latencies.clear()

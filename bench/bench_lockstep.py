@@ -98,11 +98,7 @@ def lockstep_rate(env, work: Path, seconds: float, composed: bool = False,
             'gear2_inverse_model': work / 'gear2_inverse.yaml'}),
         'shift_scheduler': (['scheduler.yaml'], {'scenario_file': work / 'scenarios.yaml',
                                                  'autostart_scenario': 'long_sine'})}
-    if composed:
-        g.start_composed('composed', nodes)
-    else:
-        for name, (files, params) in nodes.items():
-            g.start(name, name, params_files=files, params=params)
+    g.start_nodes(nodes, composed)
     for k in range(idle_readers):
         g.procs.append(processes.start([sys.executable, __file__, '--as-idle-reader'], g.env,
                                        work / f'idle_reader_{k}.log'))

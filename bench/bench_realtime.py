@@ -134,11 +134,7 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
                  'shift_scheduler': (['scheduler.yaml'], {
                      'dt_s': period_s, 'scenario_file': work / 'scenarios.yaml',
                      'autostart_scenario': 'long_sine', 'realtime_priority': priority})}
-        if composed:
-            g.start_composed('composed', nodes)
-        else:
-            for name, (files, params) in nodes.items():
-                g.start(name, name, params_files=files, params=params)
+        g.start_nodes(nodes, composed)
         if capture:
             g.start('dmdc_identifier', 'dmdc_identifier', params={'model_directory': run / 'm'})
         if not g.spin_until(lambda: g.node.count_publishers('/bench/measurement') > 0 and

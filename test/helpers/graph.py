@@ -111,6 +111,14 @@ class Graph:
         self.procs.append(proc)
         return proc
 
+    def start_nodes(self, nodes, composed=False):
+        """{node: (config params files, params)}, each its own process or all in one."""
+        if composed:
+            self.start_composed('composed', nodes)
+        else:
+            for name, (files, params) in nodes.items():
+                self.start(name, name, params_files=files, params=params)
+
     def spin_until(self, predicate, timeout, step=0.01, spin_once=None):
         """Spin (this process's executor, or `spin_once`) until predicate() or the timeout."""
         spin_once = spin_once or (lambda: self.executor.spin_once(timeout_sec=step))

@@ -118,11 +118,7 @@ def start_graph(env, log_dir, model_dir, scheduler_params=None, controller_param
                  **(controller_params or {})}),
              'shift_scheduler': (['scheduler.yaml'], {
                  'scenario_file': model_dir / 'scenarios.yaml', **(scheduler_params or {})})}
-    if composed:
-        g.start_composed('composed', nodes)
-    else:
-        for name, (files, params) in nodes.items():
-            g.start(name, name, params_files=files, params=params)
+    g.start_nodes(nodes, composed)
     return g, recorder
 
 
