@@ -6,8 +6,12 @@ shift scheduler running a long sine scenario and an observer recording /bench/me
 Each step waits for the one before it, so the rate is set by the latency of the chain, and
 the CPU of each node on it, not by the machine's total CPU.
 
-.venv/bin/python bench/bench_lockstep.py [--seconds 10] [--composed] [--idle-readers N]
-    [--out out/bench/lockstep.json]
+.venv/bin/python bench/bench_lockstep.py [--seconds 10] [--composed | --compose NODES]
+    [--idle-readers N] [--out out/bench/lockstep.json]
+
+--compose plant,driver puts the named nodes in one process and the others in their own: the
+simulated bench and its driver as one unit (on the bench the driver reaches the bench
+controller over UDP, not DDS), the controller and scheduler as separate processes.
 
 --idle-readers N adds N processes that only subscribe to /bench/measurement and drop what they
 take, as the demo's disabled controller and idle excitation node do: what a reader off the
@@ -71,11 +75,12 @@ def idle_reader() -> None:
         pass
 
 
-def lockstep_rate(env, work: Path, seconds: float, composed: bool = False,
+def lockstep_rate(env, work: Path, seconds: float, composed: bool | list[str] = False,
                   idle_readers: int = 0) -> dict:
     """Steps/s over `seconds` after a 2 s warm-up, and each node's share of one core.
 
-    composed: the four nodes in one process and executor (`composed`), not four processes.
+    composed: the four nodes in one process and executor (`composed`), not four processes;
+    or the names of the nodes to put in that process (the others run in their own).
     idle_readers: this many extra processes taking every measurement (idle_reader()).
     """
     from helpers import processes
@@ -128,6 +133,9 @@ def main(argv=None):
     parser.add_argument('--seconds', type=float, default=10.0, help='measured wall time, s')
     parser.add_argument('--composed', action='store_true',
                         help='the four nodes in one process (ros2 run mrfdct_ros composed)')
+    parser.add_argument('--compose', metavar='NODES', default='',
+                        help='these nodes (comma-separated, of plant, driver, '
+                        'torque_controller, shift_scheduler) in one process, the others not')
     parser.add_argument('--idle-readers', type=int, default=0, metavar='N',
                         help='add N processes that only take /bench/measurement')
     parser.add_argument('--as-idle-reader', action='store_true', help=argparse.SUPPRESS)
@@ -143,10 +151,13 @@ def main(argv=None):
     (work / 'scenarios.yaml').write_text(SCENARIOS)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID', '42'))
-    result = lockstep_rate(env, work, args.seconds, args.composed, args.idle_readers)
+    composed = True if args.composed else [n for n in args.compose.split(',') if n]
+    result = lockstep_rate(env, work, args.seconds, composed, args.idle_readers)
+    result['composed'] = composed
     readers = f', {args.idle_readers} idle readers' if args.idle_readers else ''
-    print(f"lockstep closed loop over DDS{' (composed, one process)' if args.composed else ''}"
-          f"{readers}: "
+    how = (' (composed, one process)' if composed is True else
+           f" ({' + '.join(composed)} in one process)" if composed else '')
+    print(f"lockstep closed loop over DDS{how}{readers}: "
           f"{result['steps_per_s']:.0f} steps/s "
           f"({result['realtime_factor']:.2f}x real time at 1 kHz)")
     for name, percent in result['cpu_percent'].items():

@@ -19,8 +19,28 @@ from mrfdct_ros.plant.profiles import DEFAULT_PROFILE, PROFILES
 __all__ = ['main']
 
 
+# the nodes of the 1 kHz loop, which --composed runs in one process. Not the excitation node
+# (`composed` can host it): with it the experiments' loop ran so fast that, under two CPU
+# burners, the recorder in its own process fell over a second behind and its capture lost
+# 2701 of 12042 messages.
+_LOOP_NODES = ('plant', 'driver', 'shift_scheduler', 'torque_controller')
+
+
+def _loop_nodes(text: str) -> tuple[str, ...]:
+    names = tuple(n for n in text.split(',') if n)
+    if not names or len(set(names)) < len(names) or not set(names) <= set(_LOOP_NODES):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: each of {', '.join(_LOOP_NODES)} at most once, comma-separated")
+    return names
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage block
+        self.exit(2, f'error: mrfdct-demo: {message} (see --help)\n')
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog='mrfdct-demo', description=__doc__.split('\n\n')[0],
         epilog='The report lands in OUT/report.md with results.json, PNG plots and the MCAP '
                'bags; node logs in OUT/logs.')
@@ -29,10 +49,16 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--realtime', action='store_true',
                         help='plant on the wall clock instead of lockstep (figures then vary '
                              'with the machine load)')
-    parser.add_argument('--composed', action='store_true',
-                        help='plant, driver, shift scheduler and torque controller in one '
-                             'process and executor (`composed`) instead of four: the same '
-                             'figures, a faster loop')
+    together = parser.add_mutually_exclusive_group()
+    together.add_argument('--composed', action='store_const', const=_LOOP_NODES,
+                          dest='compose', default=(),
+                          help='plant, driver, shift scheduler and torque controller in one '
+                               'process and executor (`composed`) instead of four: the same '
+                               'figures, a faster loop')
+    together.add_argument('--compose', type=_loop_nodes, metavar='NODES',
+                          help='only these of them in one process, comma-separated (e.g. '
+                               'plant,driver: the simulated bench and its driver as one unit, '
+                               'the controller and scheduler in processes of their own)')
     parser.add_argument('--plant', choices=sorted(PROFILES), default=DEFAULT_PROFILE,
                         help='plant profile (default: %(default)s, calibrated against the '
                              'paper; hysteretic: the stress case), docs/plant_calibration.md')
@@ -42,13 +68,6 @@ def _parser() -> argparse.ArgumentParser:
                         help='only record the sample bags (experiments and the upshift '
                              'series, no tracking, no report) and copy them into DIR')
     return parser
-
-
-# the nodes of the 1 kHz loop, which --composed runs in one process. Not the excitation node
-# (`composed` can host it): with it the experiments' loop ran so fast that, under two CPU
-# burners, the recorder in its own process fell over a second behind and its capture lost
-# 2701 of 12042 messages.
-_LOOP_NODES = ('plant', 'driver', 'shift_scheduler', 'torque_controller')
 
 
 def _interrupt(signum, frame):
@@ -65,6 +84,26 @@ def _reserve_domain(env: dict):
     candidates = iter([(start + k - 1) % 100 + 1 for k in range(100)])
     holder = domain_id(lambda: next(candidates))
     return holder, holder.__enter__()
+
+
+def node_commands(study, compose=()) -> dict[str, list[str]]:
+    """{process name: command line} of the study's nodes; those in compose share one process."""
+    from mrfdct_ros.demo import processes
+    from mrfdct_ros.demo.setups import NAMESPACE
+    from mrfdct_ros.paths import find_data
+
+    commands, together = {}, {}
+    for entry in study.node_setup():
+        files = [find_data(f'config/{name}') for name in entry.config_files]
+        if entry.executable in compose:
+            together[entry.executable] = (files, entry.params)
+            continue
+        commands[entry.executable] = processes.node_command(
+            entry.executable, f'/{NAMESPACE}', files, entry.params)
+    if together:
+        commands['composed'] = processes.composed_command(together, study.out / 'logs',
+                                                          f'/{NAMESPACE}')
+    return commands
 
 
 def main(argv=None) -> int:
@@ -94,7 +133,6 @@ def _run(args, env: dict, domain: int) -> int:
     from mrfdct_ros.demo.report import rmse_table, write_report
     from mrfdct_ros.demo.setups import NAMESPACE
     from mrfdct_ros.demo.study import Plan, Study
-    from mrfdct_ros.paths import find_data
 
     clock = 'realtime' if args.realtime else 'lockstep'
     plan = (Plan.quick_plan(clock, args.plant) if args.quick
@@ -114,24 +152,13 @@ def _run(args, env: dict, domain: int) -> int:
     bench = None
     code = 1
     try:
-        commands = {}
-        loop = {}
-        for entry in study.node_setup():
-            files = [find_data(f'config/{name}') for name in entry.config_files]
-            if args.composed and entry.executable in _LOOP_NODES:
-                loop[entry.executable] = (files, entry.params)
-                continue
-            commands[entry.executable] = processes.node_command(
-                entry.executable, f'/{NAMESPACE}', files, entry.params)
-        if loop:
-            commands['composed'] = processes.composed_command(loop, study.out / 'logs',
-                                                              f'/{NAMESPACE}')
-        for name, command in commands.items():
+        for name, command in node_commands(study, args.compose).items():
             proc = processes.start(command, env, study.out / 'logs' / f'{name}.log')
             proc.name = name
             procs.append(proc)
+        hosted = f"; composed hosts {', '.join(args.compose)}" if args.compose else ''
         study.say('started ' + ', '.join(p.name for p in procs) + ' (logs in '
-                  f"{study.out / 'logs'})")
+                  f"{study.out / 'logs'}){hosted}")
         rclpy.init(context=context, domain_id=domain)
         bench = BenchClient(context, f'/{NAMESPACE}')
 

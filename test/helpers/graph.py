@@ -112,11 +112,19 @@ class Graph:
         return proc
 
     def start_nodes(self, nodes, composed=False):
-        """{node: (config params files, params)}, each its own process or all in one."""
-        if composed:
-            self.start_composed('composed', nodes)
-        else:
-            for name, (files, params) in nodes.items():
+        """{node: (config params files, params)}, each its own process or all in one.
+
+        composed: True puts every node in one `composed` process; a collection of node names
+        puts those in it and starts the others as processes of their own.
+        """
+        together = set(nodes) if composed is True else set(composed or ())
+        if together - set(nodes):
+            raise ValueError(f'composed: {sorted(together - set(nodes))} not among {list(nodes)}')
+        if together:
+            self.start_composed('composed', {n: spec for n, spec in nodes.items()
+                                             if n in together})
+        for name, (files, params) in nodes.items():
+            if name not in together:
                 self.start(name, name, params_files=files, params=params)
 
     def spin_until(self, predicate, timeout, step=0.01, spin_once=None):
