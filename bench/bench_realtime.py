@@ -96,8 +96,14 @@ def udp_echo(samples: int = 2000) -> dict:
             'round_trip_p99_ms': float(np.percentile(rtts, 99))}
 
 
+def renice(pid: int, niceness: int) -> None:
+    """Every thread of process pid at niceness (Linux sets it per thread; new ones inherit)."""
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
+
+
 def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool = False,
-               capture: bool = True, priority: int = 0) -> dict:
+               capture: bool = True, priority: int = 0, off_path_nice: int = 0) -> dict:
     """The bench path at rate_hz for `seconds` after a warm-up; figures and CPU per process.
 
     composed: driver, torque_controller and shift_scheduler in one process (`composed`).
@@ -140,6 +146,10 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
         if not g.spin_until(lambda: g.node.count_publishers('/bench/measurement') > 0 and
                             g.node.count_subscribers('/bench/measurement') >= 2, 30):
             raise RuntimeError(f'the graph did not come up:\n{g.logs()}')
+        if off_path_nice:
+            for proc in g.procs:
+                if proc.log_path.stem in ('shift_scheduler', 'dmdc_identifier'):
+                    renice(proc.pid, off_path_nice)
         if capture:
             client = g.node.create_client(StartCapture, '/bench/start_capture')
             deadline = time.monotonic() + 30.0
@@ -184,7 +194,7 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
     watchdog = logs.count('watchdog: no current command')
     faults = re.findall(r'fault latched: (.*)', logs)
     result = {'rate_hz': rate_hz, 'seconds': seconds, 'mode': controller['mode'],
-              'composed': composed, 'realtime_priority': priority,
+              'composed': composed, 'realtime_priority': priority, 'off_path_nice': off_path_nice,
               **latency_figures(latency_ms, answered, period_s * 1e3),
               'command_datagrams_per_s': float(data['datagrams']) /
               (len(data['sent_ns']) * period_s),
@@ -211,6 +221,9 @@ def main(argv=None):
                         'torque_controller and shift_scheduler in one process')
     parser.add_argument('--realtime-priority', type=int, default=0,
                         help='SCHED_FIFO priority of the loop nodes (their realtime_priority)')
+    parser.add_argument('--off-path-nice', type=int, default=0,
+                        help='niceness of the nodes off the latency path (shift_scheduler, '
+                        'dmdc_identifier), as `ros2 run --prefix "nice -n N"` gives them')
     parser.add_argument('--no-capture', action='store_true',
                         help='without the identifier capturing (what the capture costs)')
     parser.add_argument('--sim-graph', action='store_true',
@@ -240,7 +253,7 @@ def main(argv=None):
         for rate, composed in [(r, c) for r in args.rates for c in (False, True)
                                if args.composed or not c]:
             row = bench_path(env, work, rate, args.seconds, composed, not args.no_capture,
-                             args.realtime_priority)
+                             args.realtime_priority, args.off_path_nice)
             results['bench_path'].append(row)
             print(f"bench path {rate:.0f} Hz ({row['mode']}, {args.seconds:.0f} s"
                   f"{', composed' if composed else ''}"
