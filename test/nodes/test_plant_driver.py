@@ -342,17 +342,23 @@ def test_emergency_stop_latches_until_reset(graph):
 
 
 def test_a_latched_e_stop_publisher_without_a_state_counts_as_asserted_for_a_while(graph):
-    # a latched publisher whose state has not arrived may be an asserted e-stop on its way
-    g = graph(driver_params={'estop_state_max_wait_s': 1.0})
+    # a latched publisher whose state has not arrived may be an asserted e-stop on its way.
+    # The wait is wall time, the coil's decay sample time: with a 1 s wait a loaded run's
+    # loop (this test process answers every step) stepped too few samples for the current to
+    # fall below 0.02 A before the wait ended and the current rose again.
+    g = graph(driver_params={'estop_state_max_wait_s': 4.0})
     ctl = ScriptedController(g, lambda k: (1.0, 0.0))
     assert g.spin_until(lambda: ctl.last_index() >= 200, 60), g.logs()
     assert ctl.truth[-1].clutch1_coil_current_a > 0.9
     g.node.create_publisher(Bool, '/bench/emergency_stop', LATCHED_QOS)  # it never publishes
     assert g.spin_until(lambda: ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP,
                         30), g.logs()
-    assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 30)
+    asserted_at = ctl.last_index()
+    assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a < 0.02, 30), (
+        f'{ctl.last_index() - asserted_at} samples since the e-stop bit, coil '
+        f'{ctl.truth[-1].clutch1_coil_current_a:.3f} A\n{g.logs()}')
     # then it is no longer waited for: the loop resumes without a reset
-    assert g.spin_until(lambda: 'sent no state in 1.0 s' in g.logs(), 30), g.logs()
+    assert g.spin_until(lambda: 'sent no state in 4.0 s' in g.logs(), 30), g.logs()
     assert g.spin_until(lambda: ctl.truth[-1].clutch1_coil_current_a > 0.9, 30), g.logs()
     assert not ctl.measurements[-1].status & STATUS.STATUS_EMERGENCY_STOP
 
