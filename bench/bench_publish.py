@@ -22,25 +22,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-TOPIC = '/bench_publish/measurement'
-
-
-def reader(seconds: float) -> None:
-    """A process that takes every message on TOPIC for `seconds` and drops it."""
-    import rclpy
-    from mrfdct_interfaces.msg import BenchMeasurement
-    from rclpy.experimental import EventsExecutor
-
-    from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS
-
-    rclpy.init()
-    node = rclpy.create_node('bench_publish_reader')
-    node.create_subscription(BenchMeasurement, TOPIC, lambda msg: None, RECORDED_STREAM_QOS)
-    executor = EventsExecutor()
-    executor.add_node(node)
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.1)
+TOPIC = '/bench/measurement'  # in a domain of its own; bench_lockstep's idle readers take it
 
 
 def publish_costs(node, readers: int, samples: int, paced: bool) -> np.ndarray:
@@ -49,8 +31,8 @@ def publish_costs(node, readers: int, samples: int, paced: bool) -> np.ndarray:
 
     from mrfdct_ros.nodes.common import RECORDED_STREAM_QOS
 
-    procs = [subprocess.Popen([sys.executable, __file__, '--as-reader', str(samples / 500 + 30)])
-             for _ in range(readers)]
+    procs = [subprocess.Popen([sys.executable, REPO / 'bench' / 'bench_lockstep.py',
+                               '--as-idle-reader']) for _ in range(readers)]
     publisher = node.create_publisher(BenchMeasurement, TOPIC, RECORDED_STREAM_QOS)
     try:
         deadline = time.monotonic() + 30.0
@@ -81,12 +63,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--readers', type=int, nargs='+', default=[0, 1, 3])
     parser.add_argument('--samples', type=int, default=5000)
-    parser.add_argument('--as-reader', type=float, help=argparse.SUPPRESS)
     parser.add_argument('--out', default=str(REPO / 'out' / 'bench' / 'publish.json'))
     args = parser.parse_args(argv)
-    if args.as_reader:
-        reader(args.as_reader)
-        return 0
     import rclpy
 
     from mrfdct_ros.nodes.common import use_fastdds_profiles

@@ -99,7 +99,10 @@ def udp_echo(samples: int = 2000) -> dict:
 def renice(pid: int, niceness: int) -> None:
     """Every thread of process pid at niceness (Linux sets it per thread; new ones inherit)."""
     for tid in os.listdir(f'/proc/{pid}/task'):
-        os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
+        try:
+            os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
+        except ProcessLookupError:  # a thread that has just ended
+            pass
 
 
 def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool = False,
