@@ -165,7 +165,9 @@ def main(argv=None):
     warnings.simplefilter('ignore')
     from helpers.models import inverse_models
 
-    work = Path(tempfile.mkdtemp(prefix='bench_control_'))
+    # removed at exit, also after an error (each run's logs and bags were left in /tmp)
+    scratch = tempfile.TemporaryDirectory(prefix='bench_control_')
+    work = Path(scratch.name)
     models = inverse_models(work)
     results = {'compute': compute_time(models)}
     print(f"controller step: median {results['compute']['median_us']:.1f} us, "

@@ -146,7 +146,9 @@ def main(argv=None):
         return
     from helpers.models import inverse_models
 
-    work = Path(tempfile.mkdtemp(prefix='bench_lockstep_'))
+    # removed at exit, also after an error (each run's logs and bags were left in /tmp)
+    scratch = tempfile.TemporaryDirectory(prefix='bench_lockstep_')
+    work = Path(scratch.name)
     inverse_models(work)
     (work / 'scenarios.yaml').write_text(SCENARIOS)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',

@@ -9,8 +9,10 @@ As on the bench, every part is a process of its own on 127.0.0.1:
   at 1 kHz, PID at 500 Hz), shift_scheduler running the paper's 3 Hz sine (gear 1, group f),
   and dmdc_identifier capturing /bench/measurement.
 Beside it, in the same run: a bare UDP echo between two processes and a bare rclpy ping-pong
-(the floor of two hops), and optionally the sim graph (plant node in realtime, see
-bench_control.py). A command later than one period, or none, is a missed deadline.
+(back to back), before each rate's rows the floors of the bench path paced and timed by the
+same stand-in (bench/floor_relay.py: a bare UDP answer, and two DDS hops with nothing else),
+and optionally the sim graph (plant node in realtime, see bench_control.py). A command later
+than one period, or none, is a missed deadline. Each row ends with issue #14's goals for it.
 
 .venv/bin/python bench/bench_realtime.py [--rates 1000 500] [--seconds 60] [--burners 2]
     [--sim-graph] [--out out/bench/realtime.json]
@@ -105,6 +107,82 @@ def renice(pid: int, niceness: int) -> None:
             pass
 
 
+def start_standin(env, driver_port: int, rate_hz: float, seconds: float,
+                  record: Path) -> subprocess.Popen:
+    """The stand-in, its port on its first stdout line; its clock starts at a stdin line."""
+    return subprocess.Popen(
+        [sys.executable, REPO / 'bench' / 'standin.py', '--driver-port', str(driver_port),
+         '--rate-hz', str(rate_hz), '--seconds', str(WARM_UP_S + seconds + 1.0),
+         '--out', str(record)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        env=env)
+
+
+def standin_figures(record: Path, rate_hz: float, seconds: float) -> dict:
+    """The stand-in's record of the measured window (after the warm-up) as figures."""
+    data = np.load(record)
+    period_s = 1.0 / rate_hz
+    first = int(WARM_UP_S * rate_hz)
+    last = first + int(seconds * rate_hz)
+    answered = data['answered_ns'][first:last] >= 0
+    latency_ms = (data['answered_ns'][first:last] - data['sent_ns'][first:last]) / 1e6
+    return {**latency_figures(latency_ms, answered, period_s * 1e3),
+            'command_datagrams_per_s': float(data['datagrams']) /
+            (len(data['sent_ns']) * period_s),
+            'keepalive_datagrams': int(data['keepalives']),
+            'standin_late_p99_ms': float(np.percentile(data['late_ns'][first:last], 99) / 1e6)}
+
+
+def floor_path(env, work: Path, rate_hz: float, seconds: float, kind: str) -> dict:
+    """The bench path's floors, paced and timed as the bench path is.
+
+    The stand-in against bench/floor_relay.py: kind 'udp' (one process answers at once) or
+    'rclpy' (two processes, two DDS hops, nothing else).
+    """
+    from bench_lockstep import cpu_seconds
+
+    run = work / f'{rate_hz:.0f}hz_floor_{kind}'
+    run.mkdir()
+    relay = [sys.executable, REPO / 'bench' / 'floor_relay.py']
+    port = free_udp_port()
+    record = run / 'standin.npz'
+    procs, logs = {}, []
+    standin = None
+    try:
+        if kind == 'rclpy':
+            logs.append((run / 'echo.log').open('w'))
+            procs['floor_echo'] = subprocess.Popen(relay + ['echo'], env=env, stdout=logs[-1],
+                                                   stderr=subprocess.STDOUT)
+        edge = subprocess.Popen(relay + ['udp' if kind == 'udp' else 'edge', '--port',
+                                         str(port)], env=env, stdout=subprocess.PIPE, text=True)
+        procs['floor_udp' if kind == 'udp' else 'floor_edge'] = edge
+        if edge.stdout.readline().strip() != 'ready':
+            raise RuntimeError(f'floor_relay {kind} did not start (exit code {edge.wait()})')
+        standin = start_standin(env, port, rate_hz, seconds, record)
+        standin.stdout.readline()
+        standin.stdin.write('go\n')
+        standin.stdin.close()
+        time.sleep(WARM_UP_S)
+        pids = {name: proc.pid for name, proc in procs.items()} | {'standin': standin.pid}
+        cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
+        t0 = time.monotonic()
+        time.sleep(seconds)
+        wall = time.monotonic() - t0
+        cpu = {name: 100 * (cpu_seconds(pid) - cpu0[name]) / wall for name, pid in pids.items()}
+        standin.wait(timeout=WARM_UP_S + seconds + 30)
+    finally:
+        for proc in [*procs.values(), standin]:
+            if proc is not None:
+                if proc.poll() is None:
+                    proc.kill()
+                proc.wait()
+                if proc.stdout:
+                    proc.stdout.close()
+        for log in logs:
+            log.close()
+    return {'kind': kind, 'rate_hz': rate_hz, 'seconds': seconds,
+            **standin_figures(record, rate_hz, seconds), 'cpu_percent': cpu}
+
+
 def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool = False,
                capture: bool = True, priority: int = 0, off_path_nice: int = 0) -> dict:
     """The bench path at rate_hz for `seconds` after a warm-up; figures and CPU per process.
@@ -122,11 +200,7 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
     g = Graph(env, run)
     driver_port = free_udp_port()
     record = run / 'standin.npz'
-    standin = subprocess.Popen(
-        [sys.executable, REPO / 'bench' / 'standin.py', '--driver-port', str(driver_port),
-         '--rate-hz', str(rate_hz), '--seconds', str(WARM_UP_S + seconds + 1.0),
-         '--out', str(record)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
-        env=env)
+    standin = start_standin(env, driver_port, rate_hz, seconds, record)
     try:
         bench_port = int(standin.stdout.readline())
         driver = {'backend': 'udp', 'bench_port': bench_port, 'local_port': driver_port,
@@ -188,27 +262,49 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
         standin.wait()
         standin.stdout.close()
         codes = g.close()
-    data = np.load(record)
-    first = int(WARM_UP_S * rate_hz)
-    last = first + int(seconds * rate_hz)
-    answered = data['answered_ns'][first:last] >= 0
-    latency_ms = (data['answered_ns'][first:last] - data['sent_ns'][first:last]) / 1e6
     dropped = re.findall(r'acting on the newest measurement: (\d+) older', logs)
     watchdog = logs.count('watchdog: no current command')
     faults = re.findall(r'fault latched: (.*)', logs)
     result = {'rate_hz': rate_hz, 'seconds': seconds, 'mode': controller['mode'],
               'composed': composed, 'realtime_priority': priority, 'off_path_nice': off_path_nice,
-              **latency_figures(latency_ms, answered, period_s * 1e3),
-              'command_datagrams_per_s': float(data['datagrams']) /
-              (len(data['sent_ns']) * period_s),
-              'keepalive_datagrams': int(data['keepalives']),
-              'standin_late_p99_ms': float(np.percentile(data['late_ns'][first:last], 99) / 1e6),
+              **standin_figures(record, rate_hz, seconds),
               'controller_dropped_measurements': int(dropped[-1]) if dropped else 0,
               'watchdog_trips': watchdog, 'faults': faults,
               'captured_messages': int(stop.messages_written) if stop and stop.success
               else None,
               'cpu_percent': cpu, 'exit_codes': codes}
     return result
+
+
+def goals(row: dict, ping_pong: dict, paced: dict) -> dict[str, tuple[bool, str]]:
+    """Issue #14's goals for one bench-path row, against the floors of the same run.
+
+    ping_pong: the back-to-back rclpy ping-pong; paced: the paced rclpy floor at this rate
+    (its missed deadlines are "the ping-pong's own rate").
+    """
+    rate = row['rate_hz']
+    period_ms = 1000.0 / rate
+    out = {}
+    if rate >= 1000:
+        out['median'] = (row['median_ms'] <= 1.5 * ping_pong['round_trip_median_ms'],
+                         f"{row['median_ms']:.2f} ms, bound 1.5 x "
+                         f"{ping_pong['round_trip_median_ms']:.2f}")
+        out['p99'] = (row['p99_ms'] <= 1.5 * ping_pong['round_trip_p99_ms'],
+                      f"{row['p99_ms']:.2f} ms, bound 1.5 x {ping_pong['round_trip_p99_ms']:.2f}")
+        bound = paced['missed_deadlines_per_1000'] + 1.0
+        out['deadlines'] = (row['missed_deadlines_per_1000'] <= bound,
+                         f"{row['missed_deadlines_per_1000']:.1f} missed per 1000, bound "
+                         f"{bound:.1f}: the paced rclpy floor's + 1")
+        out['full rate'] = (row['lost_commands'] == 0,
+                            f"{row['lost_commands']} commands lost")
+        out['watchdog'] = (row['watchdog_trips'] == 0, f"{row['watchdog_trips']} trips")
+    else:
+        out['deadlines'] = (row['missed_deadlines_per_1000'] <= 1.0,
+                         f"{row['missed_deadlines_per_1000']:.1f} missed per 1000, bound 1; the "
+                         f"paced rclpy floor missed {paced['missed_deadlines_per_1000']:.1f}")
+        out['median'] = (row['median_ms'] <= period_ms,
+                         f"{row['median_ms']:.2f} ms, bound {period_ms:.1f}")
+    return out
 
 
 def burners(count: int) -> list[subprocess.Popen]:
@@ -237,7 +333,9 @@ def main(argv=None):
     from bench_control import graph_latency, ping_pong_floor
     from helpers.models import inverse_models
 
-    work = Path(tempfile.mkdtemp(prefix='bench_realtime_'))
+    # removed at exit, also after an error (each run's logs and bags were left in /tmp)
+    scratch = tempfile.TemporaryDirectory(prefix='bench_realtime_')
+    work = Path(scratch.name)
     inverse_models(work)
     (work / 'scenarios.yaml').write_text(SCENARIOS)
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -252,31 +350,49 @@ def main(argv=None):
               f"p99 {echo['round_trip_p99_ms']:.3f} ms")
         print(f"bare rclpy ping-pong (2 hops): median {floor['round_trip_median_ms']:.3f} ms, "
               f"p99 {floor['round_trip_p99_ms']:.3f} ms")
-        results['bench_path'] = []
-        for rate, composed in [(r, c) for r in args.rates for c in (False, True)
-                               if args.composed or not c]:
-            row = bench_path(env, work, rate, args.seconds, composed, not args.no_capture,
-                             args.realtime_priority, args.off_path_nice)
-            results['bench_path'].append(row)
-            print(f"bench path {rate:.0f} Hz ({row['mode']}, {args.seconds:.0f} s"
-                  f"{', composed' if composed else ''}"
-                  f"{f', SCHED_FIFO {args.realtime_priority}' if args.realtime_priority else ''}"
-                  "): feedback -> "
-                  f"command median {row['median_ms']:.3f} ms "
-                  f"({row['median_ms'] / floor['round_trip_median_ms']:.1f}x ping-pong), "
-                  f"p99 {row['p99_ms']:.3f} ms "
-                  f"({row['p99_ms'] / floor['round_trip_p99_ms']:.1f}x), p99.9 "
-                  f"{row['p999_ms']:.3f} ms, max {row['max_ms']:.1f} ms; missed deadlines "
-                  f"{row['missed_deadlines_per_1000']:.1f} per 1000, lost commands "
-                  f"{row['lost_commands']} of {row['samples']}, command datagrams "
-                  f"{row['command_datagrams_per_s']:.0f}/s ({row['keepalive_datagrams']} "
-                  f"keep-alives); watchdog trips {row['watchdog_trips']}, faults "
-                  f"{row['faults'] or 'none'}; controller skipped "
-                  f"{row['controller_dropped_measurements']} stale measurements; captured "
-                  f"{row['captured_messages']} messages; stand-in late p99 "
-                  f"{row['standin_late_p99_ms']:.3f} ms")
-            print('  CPU, % of a core: ' + ', '.join(
-                f'{name} {percent:.0f}' for name, percent in row['cpu_percent'].items()))
+        results['floors'], results['bench_path'] = [], []
+        for rate in args.rates:  # each rate's floors right before its rows: the same hour
+            floors = {}
+            for kind in ('udp', 'rclpy'):
+                row = floor_path(env, work, rate, args.seconds, kind)
+                results['floors'].append(row)
+                floors[rate, kind] = row
+                what = ('bare UDP answer (1 process)' if kind == 'udp' else
+                        'bare rclpy edge + echo (2 hops, 2 processes)')
+                print(f"floor {rate:.0f} Hz, {what}, paced by the stand-in: median "
+                      f"{row['median_ms']:.3f} ms, p99 {row['p99_ms']:.3f} ms, p99.9 "
+                      f"{row['p999_ms']:.3f} ms; missed deadlines "
+                      f"{row['missed_deadlines_per_1000']:.1f} per 1000, lost "
+                      f"{row['lost_commands']} of {row['samples']}; stand-in late p99 "
+                      f"{row['standin_late_p99_ms']:.3f} ms")
+            for composed in (False, True)[:1 + args.composed]:
+                row = bench_path(env, work, rate, args.seconds, composed, not args.no_capture,
+                                 args.realtime_priority, args.off_path_nice)
+                results['bench_path'].append(row)
+                row['goals'] = goals(row, floor, floors[rate, 'rclpy'])
+                fifo = f', SCHED_FIFO {args.realtime_priority}' if args.realtime_priority \
+                    else ''
+                print(f"bench path {rate:.0f} Hz ({row['mode']}, {args.seconds:.0f} s"
+                      f"{', composed' if composed else ''}{fifo}"
+                      "): feedback -> "
+                      f"command median {row['median_ms']:.3f} ms "
+                      f"({row['median_ms'] / floor['round_trip_median_ms']:.1f}x ping-pong), "
+                      f"p99 {row['p99_ms']:.3f} ms "
+                      f"({row['p99_ms'] / floor['round_trip_p99_ms']:.1f}x), p99.9 "
+                      f"{row['p999_ms']:.3f} ms, max {row['max_ms']:.1f} ms; missed deadlines "
+                      f"{row['missed_deadlines_per_1000']:.1f} per 1000, lost commands "
+                      f"{row['lost_commands']} of {row['samples']}, command datagrams "
+                      f"{row['command_datagrams_per_s']:.0f}/s ({row['keepalive_datagrams']} "
+                      f"keep-alives); watchdog trips {row['watchdog_trips']}, faults "
+                      f"{row['faults'] or 'none'}; controller skipped "
+                      f"{row['controller_dropped_measurements']} stale measurements; captured "
+                      f"{row['captured_messages']} messages; stand-in late p99 "
+                      f"{row['standin_late_p99_ms']:.3f} ms")
+                print('  CPU, % of a core: ' + ', '.join(
+                    f'{name} {percent:.0f}' for name, percent in row['cpu_percent'].items()))
+                print('  goals: ' + '; '.join(
+                    f"{name} {'met' if ok else 'NOT met'} ({text})"
+                    for name, (ok, text) in row['goals'].items()))
         if args.sim_graph:
             results['sim_graph'] = [
                 graph_latency(env, work, work, dt, False, seconds=10.0, composed=composed)
