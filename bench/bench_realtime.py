@@ -107,6 +107,17 @@ def renice(pid: int, niceness: int) -> None:
             pass
 
 
+def cpu_percent_during(pids: dict[str, int], wait) -> dict[str, float]:
+    """Percent of a core each process used while wait() ran."""
+    from bench_lockstep import cpu_seconds
+
+    before = {name: cpu_seconds(pid) for name, pid in pids.items()}
+    start = time.monotonic()
+    wait()
+    wall = time.monotonic() - start
+    return {name: 100 * (cpu_seconds(pid) - before[name]) / wall for name, pid in pids.items()}
+
+
 def start_standin(env, driver_port: int, rate_hz: float, seconds: float,
                   record: Path) -> subprocess.Popen:
     """The stand-in, its port on its first stdout line; its clock starts at a stdin line."""
@@ -138,8 +149,6 @@ def floor_path(env, work: Path, rate_hz: float, seconds: float, kind: str) -> di
     The stand-in against bench/floor_relay.py: kind 'udp' (one process answers at once) or
     'rclpy' (two processes, two DDS hops, nothing else).
     """
-    from bench_lockstep import cpu_seconds
-
     run = work / f'{rate_hz:.0f}hz_floor_{kind}'
     run.mkdir()
     relay = [sys.executable, REPO / 'bench' / 'floor_relay.py']
@@ -158,16 +167,12 @@ def floor_path(env, work: Path, rate_hz: float, seconds: float, kind: str) -> di
         if edge.stdout.readline().strip() != 'ready':
             raise RuntimeError(f'floor_relay {kind} did not start (exit code {edge.wait()})')
         standin = start_standin(env, port, rate_hz, seconds, record)
-        standin.stdout.readline()
+        standin.stdout.readline()  # its port: the relay answers the datagrams' sender
         standin.stdin.write('go\n')
         standin.stdin.close()
         time.sleep(WARM_UP_S)
-        pids = {name: proc.pid for name, proc in procs.items()} | {'standin': standin.pid}
-        cpu0 = {name: cpu_seconds(pid) for name, pid in pids.items()}
-        t0 = time.monotonic()
-        time.sleep(seconds)
-        wall = time.monotonic() - t0
-        cpu = {name: 100 * (cpu_seconds(pid) - cpu0[name]) / wall for name, pid in pids.items()}
+        cpu = cpu_percent_during({name: proc.pid for name, proc in procs.items()} |
+                                 {'standin': standin.pid}, lambda: time.sleep(seconds))
         standin.wait(timeout=WARM_UP_S + seconds + 30)
     finally:
         for proc in [*procs.values(), standin]:
@@ -189,7 +194,6 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
 
     composed: driver, torque_controller and shift_scheduler in one process (`composed`).
     """
-    from bench_lockstep import cpu_seconds
     from helpers.graph import Graph
     from helpers.processes import log_text
     from mrfdct_interfaces.srv import StartCapture, StopCapture
@@ -245,12 +249,8 @@ def bench_path(env, work: Path, rate_hz: float, seconds: float, composed: bool =
         standin.stdin.close()
         g.spin_until(lambda: False, WARM_UP_S)  # measured from WARM_UP_S on its clock
         procs = {p.log_path.stem: p.pid for p in g.procs} | {'standin': standin.pid}
-        cpu0 = {name: cpu_seconds(pid) for name, pid in procs.items()}
         logged = [len(log_text(p)) for p in g.procs]
-        t0 = time.monotonic()
-        g.spin_until(lambda: False, seconds)
-        wall = time.monotonic() - t0
-        cpu = {name: 100 * (cpu_seconds(pid) - cpu0[name]) / wall for name, pid in procs.items()}
+        cpu = cpu_percent_during(procs, lambda: g.spin_until(lambda: False, seconds))
         # what the nodes logged in the measured window (the stand-in's end is a fault too)
         logs = '\n'.join(log_text(p)[start:] for p, start in zip(g.procs, logged, strict=True))
         stop = g.call(g.node.create_client(StopCapture, '/bench/stop_capture'),
