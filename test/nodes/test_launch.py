@@ -170,9 +170,16 @@ def test_a_ctrl_c_while_the_nodes_start_ends_them_cleanly(ros_env, tmp_path):
         g.close()
 
 
-def run_ros2(env, *args, timeout=60):
-    return subprocess.run([ros2(), *args], env=dict(env, AMENT_PREFIX_PATH=sys.prefix),
-                          capture_output=True, text=True, timeout=timeout)
+def run_ros2(env, *args, timeout=60, launch=None):
+    """A ros2 command's result; one that does not end fails with what it and launch printed."""
+    try:
+        return subprocess.run([ros2(), *args], env=dict(env, AMENT_PREFIX_PATH=sys.prefix),
+                              capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as exc:
+        printed = (exc.stdout or b'').decode(errors='replace')
+        nodes = ''.join(launch.lines)[-6000:] if launch is not None else ''
+        raise AssertionError(f"ros2 {' '.join(args)} did not end in {timeout} s. It printed:\n"
+                             f"{printed[-3000:]}\nThe launched nodes printed:\n{nodes}") from None
 
 
 def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
@@ -215,6 +222,7 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
             if expected <= set(topics) or time.monotonic() > deadline:
                 break
         assert expected <= set(topics), listed
+        readers = {t: g.node.count_subscribers(t) for t in topics}  # before the echoes
         # PYTHONFAULTHANDLER: an echo that does not end is sent SIGABRT, and prints where it hung
         echoes = {t: subprocess.Popen([ros2(), 'topic', 'echo', '--once', t, kind],
                                       env=dict(g.env, AMENT_PREFIX_PATH=sys.prefix,
@@ -222,12 +230,20 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       text=True) for t, kind in topics.items()}
         # the echoes subscribe (14 processes starting on 2 cores: seconds); shift_results
-        # has no other reader, and its one message comes with the shift
-        assert g.spin_until(lambda: g.node.count_subscribers('/bench/shift_results') > 0, 60)
-        g.spin_until(lambda: False, 2.0)  # and the scheduler matches it
+        # has no other reader, and its one message comes with the shift. The goal goes once
+        # every echo is on the graph: sent during that discovery storm, its accept (a service
+        # response, which Fast DDS drops when the caller's reader has not matched within the
+        # profile's 5 s) was once lost, and the goal ran while the tool waited for it.
+        # (an echo that has its message already may have left the graph again)
+        assert g.spin_until(lambda: all(echoes[t].poll() is not None or
+                                        g.node.count_subscribers(t) > readers[t]
+                                        for t in topics), 60), \
+            {t: (readers[t], g.node.count_subscribers(t)) for t in topics}
+        g.spin_until(lambda: False, 2.0)  # and the scheduler matches them
         shift = run_ros2(g.env, 'action', 'send_goal', '--feedback', '/bench/shift',
                          'mrfdct_interfaces/action/Shift',
-                         '{target_gear: 2, handover_time_s: 0.3, profile: 1}', timeout=120)
+                         '{target_gear: 2, handover_time_s: 0.3, profile: 1}', timeout=120,
+                         launch=launch)
         assert 'Goal accepted' in shift.stdout and 'success: true' in shift.stdout, shift.stdout
         assert 'phase: 1' in shift.stdout and 'Goal finished with status: SUCCEEDED' in \
             shift.stdout, shift.stdout
@@ -235,7 +251,8 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         goal = (f"{{bag_paths: ['{bag}'], spec_yaml: 'spec: gear1_forward_paper', "
                 f"output_directory: '{tmp_path / 'models'}'}}")
         identify = run_ros2(g.env, 'action', 'send_goal', '--feedback', '/bench/identify',
-                            'mrfdct_interfaces/action/Identify', goal, timeout=180)
+                            'mrfdct_interfaces/action/Identify', goal, timeout=180,
+                            launch=launch)
         assert 'stage: reading' in identify.stdout and 'success: true' in identify.stdout, \
             identify.stdout + identify.stderr
         refused = run_ros2(g.env, 'param', 'set', '/bench/driver', 'torque_gain', '0.0')
