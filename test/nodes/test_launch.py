@@ -199,6 +199,7 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
     listed_interfaces = subprocess.Popen([ros2(), 'interface', 'package', 'mrfdct_interfaces'],
                                          env=cli_env, stdout=subprocess.PIPE, text=True)
     interfaces = listed_interfaces.communicate(timeout=60)[0].split()
+    echoes = {}
     shows = {name: subprocess.Popen([ros2(), 'interface', 'show', name], env=cli_env,
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for name in interfaces}
@@ -285,10 +286,11 @@ def test_the_ros2_tools_work_on_the_launched_graph(ros_env, tmp_path):
         output = launch.ctrl_c()
         assert_every_node_finished_cleanly(launch, output)
     finally:
-        for show in shows.values():
-            if show.poll() is None:
-                show.kill()
-                show.communicate()
+        # a failure before the echoes ended left them running past the test (seen after one)
+        for proc in [*shows.values(), *echoes.values()]:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
         if launch.proc.poll() is None:
             os.killpg(launch.proc.pid, signal.SIGKILL)
         g.close()
